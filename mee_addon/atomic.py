@@ -24,11 +24,19 @@ def check_writable_dir(path: str | os.PathLike) -> Path:
     folder = Path(path).expanduser().resolve().parent
     try:
         folder.mkdir(parents=True, exist_ok=True)
+    except FileExistsError as exc:
+        raise OutputError(f"cannot create folder {folder}: a file of that name is in the way. Choose another output path") from exc
     except OSError as exc:
         raise OutputError(f"cannot create folder {folder}: {exc.strerror}. Choose another output path") from exc
     if not os.access(folder, os.W_OK | os.X_OK):
         raise OutputError(f"folder {folder} is not writable. Choose another output path or fix its permissions")
     return folder
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 @contextlib.contextmanager
@@ -48,6 +56,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         yield tmp
         if not tmp.exists() or tmp.stat().st_size == 0:
             raise OutputError(f"nothing was written for {target}")
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes files private; results are for sharing
         os.replace(tmp, target)
     finally:
         if tmp.exists():

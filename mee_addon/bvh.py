@@ -46,7 +46,16 @@ class BvhClip:
 
     @property
     def fps(self) -> float:
-        return 1.0 / self.frame_time
+        """Frames a second, snapped to the whole or NTSC rate that a rounded Frame Time stands for.
+
+        Files write 30 fps as 0.0333333 s; taken literally that is 30.00003 fps, which would
+        leave every exported timeline a hair off the studio's frame grid.
+        """
+        raw = 1.0 / self.frame_time
+        for rate in (round(raw), round(raw) * 1000 / 1001):
+            if rate > 0 and abs(raw - rate) / rate < 1e-4:
+                return float(rate)
+        return raw
 
     def local_transforms(self) -> tuple[np.ndarray, np.ndarray]:
         """Per-frame local translations (T, J, 3) and rotation matrices (T, J, 3, 3).

@@ -26,7 +26,7 @@ class Motion:
 
     def __post_init__(self) -> None:
         trans = np.asarray(self.root_translation, dtype=np.float64)
-        quats = rot.quat_normalize(self.local_rotations)
+        quats = np.asarray(self.local_rotations, dtype=np.float64)
         frames = len(trans)
         if trans.shape != (frames, 3) or quats.shape != (frames, self.skeleton.num_joints, 4):
             raise ValueError(
@@ -35,6 +35,9 @@ class Motion:
             )
         if self.fps <= 0:
             raise ValueError("fps must be positive")
+        if not np.all(np.linalg.norm(quats, axis=-1) > 1e-6):
+            raise ValueError("rotations include quaternions of zero length")
+        quats = rot.quat_normalize(quats)
         object.__setattr__(self, "root_translation", trans)
         object.__setattr__(self, "local_rotations", quats)
 

@@ -184,7 +184,7 @@ def _fitted_offsets(mapping, below, local_vec, tpose, template) -> np.ndarray:
                 chain.append(SMPL_PARENTS[chain[-1]])
             # Unmapped joints in between (spine2) divide the bone as the template does.
             lengths = np.array([np.linalg.norm(template[c] - template[SMPL_PARENTS[c]]) for c in chain])
-            for c, length in zip(chain, lengths):
+            for c, length in zip(chain, lengths, strict=True):
                 offsets[c] = total * length / lengths.sum()
     offsets[0] = 0.0
     partial = Skeleton(SMPL_JOINTS, SMPL_PARENTS, np.nan_to_num(offsets))

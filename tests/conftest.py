@@ -18,3 +18,11 @@ BANDAI_CLIPS = [DEMO_BVH, *sorted(BANDAI_DIR.glob("*.bvh"))]
 @pytest.fixture(scope="session")
 def demo_clip():
     return read_bvh(DEMO_BVH)
+
+
+@pytest.fixture(scope="session")
+def blender():
+    """The extension's Blender layer, loaded from this checkout into the bpy module."""
+    from mee_addon.extension import blender_layer
+
+    return blender_layer

@@ -1,0 +1,100 @@
+"""Writing a ``Motion`` as one action, with the bulk keyframe API of each Blender generation.
+
+Blender 4.4 moved F-curves into layered actions (layers, strips, channel bags) and 5.0
+removed ``Action.fcurves``; one function per generation keeps the rest of the add-on
+unaware of which Blender it runs in. Keys are written a whole curve at a time with
+``foreach_set``: one ``keyframe_insert`` a key is a hundred times slower.
+"""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from ..mee_addon.motion import Motion
+from .armature import bone_rest_quats, engine_to_bone_quats
+
+
+def _fcurves_slotted(obj, action):
+    """Blender 5.0 and later: the action creates layer, strip and slot itself."""
+    return lambda path, index, group: action.fcurve_ensure_for_datablock(obj, path, index=index, group_name=group)
+
+
+def _fcurves_layered(obj, action):
+    """Blender 4.4: layered actions, built by hand down to the channel bag."""
+    slot = action.slots.new(id_type="OBJECT", name=obj.name)
+    obj.animation_data.action_slot = slot
+    strip = action.layers.new("Layer").strips.new(type="KEYFRAME")
+    bag = strip.channelbag(slot, ensure=True)
+
+    def new(path, index, group):
+        fcurve = bag.fcurves.new(path, index=index)
+        fcurve.group = bag.groups.get(group) or bag.groups.new(group)
+        return fcurve
+
+    return new
+
+
+def _fcurves_legacy(obj, action):
+    """Blender 4.2 and 4.3: F-curves directly on the action."""
+    return lambda path, index, group: action.fcurves.new(path, index=index, action_group=group)
+
+
+ACTION_APIS = {"slotted": _fcurves_slotted, "layered": _fcurves_layered, "legacy": _fcurves_legacy}
+
+
+def newest_action_api(action: bpy.types.Action) -> str:
+    if hasattr(action, "fcurve_ensure_for_datablock"):
+        return "slotted"
+    if hasattr(action, "layers") and hasattr(action, "slots"):
+        return "layered"
+    return "legacy"
+
+
+def _set_keys(fcurve: bpy.types.FCurve, frames: np.ndarray, values: np.ndarray) -> None:
+    points = fcurve.keyframe_points
+    points.add(len(frames))
+    co = np.empty(2 * len(frames), dtype=np.float32)
+    co[0::2] = frames
+    co[1::2] = values
+    points.foreach_set("co", co)
+    # LINEAR between per-frame samples: Bezier handles would overshoot fast motion.
+    points.foreach_set("interpolation", np.full(len(frames), 1, dtype=np.int32))
+    fcurve.update()
+
+
+def set_scene_timing(scene: bpy.types.Scene, fps: float, frame_start: int, frames: int) -> None:
+    """Scene rate (29.97 becomes 30 / 1.001) and range covering the motion."""
+    rounded = max(1, round(fps))
+    scene.render.fps = rounded
+    scene.render.fps_base = rounded / fps
+    scene.frame_start = frame_start
+    scene.frame_end = frame_start + frames - 1
+
+
+def write_motion(
+    obj: bpy.types.Object, motion: Motion, name: str = "MEE_Motion", frame_start: int = 1, api: str | None = None
+) -> bpy.types.Action:
+    """Key every joint's rotation and the root's location on every frame of ``motion``.
+
+    ``api`` forces one of ``ACTION_APIS`` (5.0 still runs the 4.4 one, so both are tested);
+    by default the newest this Blender has.
+    """
+    names = motion.skeleton.names
+    obj.animation_data_create()
+    action = bpy.data.actions.new(name)
+    obj.animation_data.action = action
+    new_fcurve = ACTION_APIS[api or newest_action_api(action)](obj, action)
+    frames = np.arange(frame_start, frame_start + motion.num_frames, dtype=np.float64)
+    quats = engine_to_bone_quats(motion.local_rotations, bone_rest_quats(obj, names))
+    rest_root = np.array(obj.data.bones[names[0]].matrix_local)
+    # The root bone moves in its own rest frame, from its rest head.
+    location = (motion.root_translation - rest_root[:3, 3]) @ rest_root[:3, :3]
+    for j, joint in enumerate(names):
+        path = f'pose.bones["{joint}"].rotation_quaternion'
+        for k in range(4):
+            _set_keys(new_fcurve(path, k, joint), frames, quats[:, j, k])
+    for k in range(3):
+        _set_keys(new_fcurve(f'pose.bones["{names[0]}"].location', k, names[0]), frames, location[:, k])
+    set_scene_timing(bpy.context.scene, motion.fps, frame_start, motion.num_frames)
+    return action

@@ -1,0 +1,52 @@
+"""``python -m mee_addon bench``: speed figures, each a median of repeated runs in one process.
+
+Every figure that compares two ways of doing a thing measures both in the same run, so a
+busy machine slows both and the ratio stays meaningful.
+"""
+
+from __future__ import annotations
+
+import platform
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .motion import Motion
+
+DEMO_BVH = Path(__file__).resolve().parent / "data" / "dataset-2_walk-turn-left_youthful_001.bvh"
+
+
+def looped_demo_motion(seconds: float) -> Motion:
+    """The bundled clip played forwards and backwards until it lasts ``seconds``: real motion, any length."""
+    from .bvh import read_bvh
+    from .retarget import retarget
+
+    clip = retarget(read_bvh(DEMO_BVH))
+    frames = int(round(seconds * clip.fps))
+    cycle = np.concatenate([np.arange(clip.num_frames), np.arange(clip.num_frames - 2, 0, -1)])
+    index = cycle[np.arange(frames) % len(cycle)]
+    return Motion(clip.skeleton, clip.fps, clip.root_translation[index], clip.local_rotations[index])
+
+
+def keyframes(repeat: int) -> dict:
+    """60 s at 30 fps of all 24 bones as keyframes: the bulk writer against keyframe_insert."""
+    from .extension import blender_layer
+
+    motion = looped_demo_motion(60.0)
+    return blender_layer("keyframe_bench").measure(motion, repeat=repeat)
+
+
+BENCHMARKS: dict[str, Callable[[int], dict]] = {"keyframes": keyframes}
+
+
+def run_benchmarks(only: list[str] | None = None, repeat: int = 5) -> dict:
+    names = only or list(BENCHMARKS)
+    unknown = [n for n in names if n not in BENCHMARKS]
+    if unknown:
+        raise InputError(None, f"unknown benchmarks {unknown}", f"Choose from {list(BENCHMARKS)}")
+    result = {"machine": {"python": platform.python_version(), "processor": platform.machine()}}
+    for name in names:
+        result[name] = BENCHMARKS[name](repeat)
+    return result

@@ -1,0 +1,99 @@
+"""The command line of DESIGN.md section 3: the same in a shell and in ``blender -b --command mee``.
+
+Each subcommand is a small function over the engine; errors a user can fix come out as one
+line naming the file and the fix (exit status 2), never as a traceback. With ``--json``
+the last line of stdout is one JSON object for scripts and benchmarks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import InputError, OutputError
+
+
+def _inspect(args: argparse.Namespace) -> dict:
+    path = Path(args.file)
+    suffix = path.suffix.lower()
+    if suffix == ".bvh":
+        from .bvh import read_bvh
+
+        clip = read_bvh(path)
+        return {"file": str(path), "kind": "bvh", "joints": list(clip.names), "frames": clip.num_frames, "fps": clip.fps}
+    if suffix == ".csv":
+        from .capture.watch_csv import inspect_watch_csv
+
+        return {"file": str(path), "kind": "watch_csv", **inspect_watch_csv(path)}
+    from .capture.video import inspect_video
+
+    return {"file": str(path), "kind": "video", **inspect_video(path)}
+
+
+def _export(args: argparse.Namespace) -> dict:
+    from .extension import blender_layer
+
+    out = blender_layer("export").export_source(args.source, args.out, args.format)
+    return {"source": str(args.source), "format": args.format, "out": str(out)}
+
+
+def _demo(args: argparse.Namespace) -> dict:
+    from .bench import DEMO_BVH
+    from .extension import blender_layer
+    from .progress import terminal_bar
+
+    return blender_layer("demo").run_demo(args.bvh or DEMO_BVH, args.out, terminal_bar("demo"))
+
+
+def _bench(args: argparse.Namespace) -> dict:
+    from .bench import run_benchmarks
+
+    return run_benchmarks(args.only, repeat=args.repeat)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mee_addon", description="MEE: full-body motion from two watches and a head camera.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("inspect", help="what the readers find in a BVH, watch CSV or video file")
+    p.add_argument("file")
+    p.set_defaults(run=_inspect)
+
+    p = sub.add_parser("export", help="a BVH clip or a take's motion as FBX, glTF binary or USD (needs bpy)")
+    p.add_argument("source", help="a .bvh file or a take folder")
+    p.add_argument("--format", choices=["fbx", "glb", "usd"], required=True)
+    p.add_argument("--out", required=True, help="output file")
+    p.set_defaults(run=_export)
+
+    p = sub.add_parser("demo", help="the bundled clip as an animated performer: .blend, .fbx, .glb, .usd (needs bpy)")
+    p.add_argument("--out", default="out", help="output folder (default: out)")
+    p.add_argument("--bvh", default=None, help="another BVH clip instead of the bundled one")
+    p.set_defaults(run=_demo)
+
+    p = sub.add_parser("bench", help="speed figures, medians of repeated runs")
+    p.add_argument("--only", nargs="*", default=None, help="benchmark names to run (default: all)")
+    p.add_argument("--repeat", type=int, default=5, help="runs of each fast measurement (default 5)")
+    p.set_defaults(run=_bench)
+
+    for p in sub.choices.values():
+        p.add_argument("--json", action="store_true", help="print one JSON object as the last line of stdout")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        result = args.run(args)
+    except (InputError, OutputError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        if args.json:
+            print(json.dumps({"error": str(exc)}))
+        return 2
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key}: {value}")
+    return 0

@@ -1,0 +1,18 @@
+"""Operators: thin wrappers that call the engine and write its results into Blender data."""
+
+import bpy
+
+from .export_performer import MEE_OT_export_performer
+from .import_bvh import MEE_OT_import_bvh
+
+CLASSES = (MEE_OT_import_bvh, MEE_OT_export_performer)
+
+
+def register() -> None:
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+
+
+def unregister() -> None:
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,49 @@
+"""Export the active performer (armature, body and action) as FBX, glTF binary or USD."""
+
+import bpy
+from bpy.props import EnumProperty, StringProperty
+from bpy_extras.io_utils import ExportHelper
+
+from ..bl_scene.armature import JOINTS_PROP
+from ..bl_scene.export import FORMATS, export_performer
+from ..mee_addon.errors import OutputError
+
+
+def active_performer(context) -> bpy.types.Object | None:
+    """The armature this add-on built that is active, or whose body mesh is."""
+    obj = context.active_object
+    if obj is not None and obj.type != "ARMATURE" and obj.parent is not None:
+        obj = obj.parent
+    return obj if obj is not None and JOINTS_PROP in obj else None
+
+
+class MEE_OT_export_performer(bpy.types.Operator, ExportHelper):
+    """Export the active performer for other tools: FBX, glTF binary (.glb) or USD"""
+
+    bl_idname = "mee.export_performer"
+    bl_label = "Export Performer"
+
+    filename_ext = ".fbx"
+    filter_glob: StringProperty(default="*.fbx;*.glb;*.usd", options={"HIDDEN"})
+    file_format: EnumProperty(
+        name="Format",
+        items=[("fbx", "FBX", "Autodesk FBX"), ("glb", "glTF Binary", "glTF 2.0, one .glb file"), ("usd", "USD", "Universal Scene Description")],
+        default="fbx",
+    )
+
+    @classmethod
+    def poll(cls, context):
+        return active_performer(context) is not None
+
+    def check(self, context):
+        self.filename_ext = FORMATS[self.file_format]
+        return super().check(context)
+
+    def execute(self, context):
+        try:
+            path = export_performer(active_performer(context), self.filepath, self.file_format)
+        except OutputError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Exported {path}")
+        return {"FINISHED"}

@@ -1,0 +1,65 @@
+"""The extension as users get it: validated and built by Blender's own tool, installed, toggled."""
+
+import json
+import os
+import subprocess
+import sys
+import zipfile
+
+import bpy
+import pytest
+from conftest import DEMO_BVH, ROOT
+
+BLENDER_EXT = os.path.join(bpy.utils.system_resource("SCRIPTS"), "addons_core", "bl_pkg", "cli", "blender_ext.py")
+
+
+def _blender_ext(*args):
+    return subprocess.run([sys.executable, BLENDER_EXT, *args], capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def built_zip(tmp_path_factory):
+    out = tmp_path_factory.mktemp("build")
+    done = _blender_ext("build", "--source-dir", str(ROOT), "--output-dir", str(out))
+    assert done.returncode == 0, done.stdout + done.stderr
+    (zip_path,) = out.glob("*.zip")
+    return zip_path
+
+
+def test_manifest_passes_blenders_validator():
+    done = _blender_ext("validate", str(ROOT))
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "Success" in done.stdout
+
+
+def test_built_zip_holds_the_extension_and_not_the_workbench(built_zip):
+    names = set(zipfile.ZipFile(built_zip).namelist())
+    for needed in ("blender_manifest.toml", "__init__.py", "LICENSE", "mee_addon/cli.py", "bl_scene/action.py",
+                   "operators/import_bvh.py", "panels/main_panel.py", "mee_addon/data/README.md"):
+        assert needed in names
+    assert not any(n.startswith(("tests/", ".venv", ".git/", ".pytest_cache", ".ruff_cache")) for n in names)
+
+
+def test_installs_enables_runs_and_toggles_cleanly(built_zip, tmp_path):
+    user = tmp_path / "blender_user"
+    env = {**os.environ, "BLENDER_USER_RESOURCES": str(user)}
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "tests" / "blender_scripts" / "install_extension.py"), str(built_zip), str(DEMO_BVH), str(tmp_path)],
+        capture_output=True, text=True, env=env, timeout=300,
+    )
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert "Traceback" not in done.stdout + done.stderr
+    line = next(ln for ln in done.stdout.splitlines() if ln.startswith("REPORT "))
+    report = json.loads(line[len("REPORT "):])
+    everything = {"import_operator": True, "export_operator": True, "panel": True}
+    nothing = dict.fromkeys(everything, False)
+    assert report["enabled_after_install"]
+    assert report["after_install"] == everything
+    assert report["after_disable"] == nothing
+    assert report["after_reenable"] == everything
+    assert report["after_second_disable"] == nothing
+    assert report["cli_handle_cleared"]
+    assert report["cli_inspect"]["status"] == 0 and report["cli_inspect"]["result"]["frames"] == 165
+    assert report["cli_export"]["status"] == 0 and (tmp_path / "installed.glb").stat().st_size > 10_000
+    assert len(report["import_operator_objects"]) == 2  # the armature and its body
+    assert (user / "extensions" / "user_default" / "mee_mocap" / "blender_manifest.toml").exists()
