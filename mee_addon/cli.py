@@ -32,6 +32,13 @@ def _inspect(args: argparse.Namespace) -> dict:
     return {"file": str(path), "kind": "video", **inspect_video(path)}
 
 
+def _synth(args: argparse.Namespace) -> dict:
+    from .progress import terminal_bar
+    from .synth.session import synthesise
+
+    return synthesise(args.bvh, args.out, seed=args.seed, report=terminal_bar("synth"))
+
+
 def _export(args: argparse.Namespace) -> dict:
     from .extension import blender_layer
 
@@ -60,6 +67,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("inspect", help="what the readers find in a BVH, watch CSV or video file")
     p.add_argument("file")
     p.set_defaults(run=_inspect)
+
+    p = sub.add_parser("synth", help="a full synthetic capture session (watch CSVs, head video, ground truth) from a BVH clip")
+    p.add_argument("--bvh", required=True, help="the clip the performer performs after the calibration protocol")
+    p.add_argument("--out", required=True, help="the take folder to write (replaced if it is a take)")
+    p.add_argument("--seed", type=int, default=0, help="random seed: room, mounting, clocks, noise (default 0)")
+    p.set_defaults(run=_synth)
 
     p = sub.add_parser("export", help="a BVH clip or a take's motion as FBX, glTF binary or USD (needs bpy)")
     p.add_argument("source", help="a .bvh file or a take folder")

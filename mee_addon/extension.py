@@ -55,13 +55,11 @@ def _load_checkout_package() -> None:
 
 def blender_layer(module: str) -> ModuleType:
     """The module ``bl_scene.<module>`` of this extension, with bpy loaded."""
-    try:
-        import bpy  # noqa: F401  (only to fail early with a clear message)
-    except ImportError as exc:
+    if importlib.util.find_spec("bpy") is None:
         raise OutputError(
             "this command needs Blender: run it as 'blender -b --command mee ...' or in the project's"
             " environment (make setup installs the bpy module)"
-        ) from exc
+        )
     parent = (__package__ or "").rpartition(".")[0]
     if parent:
         return importlib.import_module(f"{parent}.bl_scene.{module}")

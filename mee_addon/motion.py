@@ -86,3 +86,16 @@ def rest_motion(skeleton: Skeleton, frames: int = 1, fps: float = 30.0) -> Motio
     quats = np.zeros((frames, skeleton.num_joints, 4))
     quats[..., 3] = 1.0
     return Motion(skeleton, fps, np.tile(skeleton.offsets[0], (frames, 1)), quats)
+
+
+def resample_motion(motion: Motion, fps: float) -> Motion:
+    """The motion at another frame rate: slerp for rotations, linear for the root."""
+    if abs(fps - motion.fps) < 1e-9:
+        return motion
+    times = np.arange(0.0, (motion.num_frames - 1) / motion.fps + 1e-9, 1.0 / fps)
+    src = times * motion.fps
+    lo = np.minimum(np.floor(src).astype(int), motion.num_frames - 2)
+    t = src - lo
+    trans = motion.root_translation[lo] * (1 - t[:, None]) + motion.root_translation[lo + 1] * t[:, None]
+    quats = rot.quat_slerp(motion.local_rotations[lo], motion.local_rotations[lo + 1], np.broadcast_to(t[:, None], lo.shape + (motion.skeleton.num_joints,)))
+    return Motion(motion.skeleton, fps, trans, quats)

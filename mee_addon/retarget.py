@@ -47,7 +47,10 @@ CMU_MAP: JointMap = {
     "left_hand": "LeftFingerBase", "right_hand": "RightFingerBase",
 }
 
-KNOWN_MAPS: dict[str, JointMap] = {"bandai-namco": BANDAI_NAMCO_MAP, "cmu": CMU_MAP}
+#: Our own skeleton, as ``write_bvh`` exports it, so exported clips come back in.
+SMPL_MAP: JointMap = {name: name for name in SMPL_JOINTS}
+
+KNOWN_MAPS: dict[str, JointMap] = {"bandai-namco": BANDAI_NAMCO_MAP, "cmu": CMU_MAP, "smpl": SMPL_MAP}
 
 
 def detect_joint_map(clip: BvhClip) -> JointMap:

@@ -48,12 +48,22 @@ def test_posed_joints_match_engine_forward_kinematics_within_1mm(blender, perfor
     assert np.abs(got - _engine_positions(motion, frames)).max() < 1e-3
 
 
-@pytest.mark.parametrize("api", ["slotted", "layered"])
+def _action_apis():
+    from mee_addon.extension import blender_layer
+
+    return blender_layer("action").available_action_apis()
+
+
+def test_this_blender_has_the_action_api_we_expect():
+    expected = {(5, 0): ["slotted", "layered"], (4, 4): ["layered", "legacy"], (4, 2): ["legacy"]}
+    assert _action_apis()[: len(expected.get(bpy.app.version[:2], []))] == expected.get(bpy.app.version[:2], _action_apis())
+
+
+@pytest.mark.parametrize("api", _action_apis())
 def test_each_action_api_gives_the_same_pose(blender, motion, api):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     obj = blender("armature").build_armature(motion.skeleton)
-    action = blender("action").write_motion(obj, motion, api=api)
-    assert action.is_action_layered
+    blender("action").write_motion(obj, motion, api=api)
     got = blender("armature").joint_positions(obj, SAMPLE_FRAMES)
     assert np.abs(got - _engine_positions(motion, SAMPLE_FRAMES)).max() < 1e-3
 
@@ -64,9 +74,12 @@ def test_one_action_with_a_key_on_every_frame_and_scene_timing(performer, motion
     assert scene.render.fps / scene.render.fps_base == pytest.approx(30.0)
     action = performer.animation_data.action
     assert len(bpy.data.actions) == 1
-    bag = action.layers[0].strips[0].channelbag(action.slots[0])
-    assert len(bag.fcurves) == 24 * 4 + 3
-    assert {len(fc.keyframe_points) for fc in bag.fcurves} == {motion.num_frames}
+    if hasattr(action, "layers") and action.layers:
+        fcurves = action.layers[0].strips[0].channelbag(action.slots[0]).fcurves
+    else:
+        fcurves = action.fcurves
+    assert len(fcurves) == 24 * 4 + 3
+    assert {len(fc.keyframe_points) for fc in fcurves} == {motion.num_frames}
 
 
 def test_bone_rolls_point_z_forward_or_up(performer):
@@ -192,3 +205,17 @@ def test_cli_export_writes_the_file_and_reports_errors_without_traceback(tmp_pat
     )
     assert bad.returncode == 2
     assert "missing.bvh" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_keyframe_benchmark_measures_both_ways_on_the_same_motion(blender):
+    from mee_addon.bench import looped_demo_motion
+
+    motion = looped_demo_motion(2.0)
+    assert motion.num_frames == 60
+    # Played back and forth, the loop never jumps: neighbouring frames stay close.
+    assert np.linalg.norm(np.diff(motion.root_translation, axis=0), axis=-1).max() < 0.1
+    figures = blender("keyframe_bench").measure(motion, repeat=1)
+    assert (figures["frames"], figures["bones"]) == (60, 24)
+    assert figures["bulk_s"] > 0 and figures["keyframe_insert_s"] > 0
+    assert figures["speedup"] == pytest.approx(figures["keyframe_insert_s"] / figures["bulk_s"], rel=0.05)
+    assert len(bpy.data.objects) == 0  # it cleans up after itself

@@ -134,3 +134,10 @@ def test_custom_map_with_a_missing_joint_is_refused(demo_clip):
 
 def test_parents_of_the_skeleton_are_smpl_parents(demo_clip):
     assert retarget(demo_clip).skeleton.parents == SMPL_PARENTS
+
+
+def test_our_own_bvh_export_comes_back_unchanged(tmp_path, demo_clip):
+    motion = retarget(demo_clip)
+    write_bvh(tmp_path / "ours.bvh", motion)
+    again = retarget(read_bvh(tmp_path / "ours.bvh"))
+    np.testing.assert_allclose(again.joint_positions(), motion.joint_positions(), atol=1e-4)

@@ -108,10 +108,13 @@ class Room:
             object.__setattr__(self, name, np.array(values))
 
     @classmethod
-    def generate(cls, seed: int, *, textured: bool = True, texel_m: float = TEXEL_M) -> Room:
+    def generate(
+        cls, seed: int, *, textured: bool = True, texel_m: float = TEXEL_M, size: tuple[float, float, float] = ROOM_SIZE_M
+    ) -> Room:
         """The room of ``seed``; ``textured=False`` gives the same layout in flat colours,
-        which structure from motion cannot track (for failure-path tests)."""
-        size = np.array(ROOM_SIZE_M)
+        which structure from motion cannot track (for failure-path tests). ``size`` (x, y, z
+        metres) grows the room for performances that travel far."""
+        size = np.array(size, dtype=float)
         layout = np.random.default_rng([seed, 0])
         boxes = tuple(_furniture(layout, size))
         rects = [*_shell(size), *_posters(layout, size), *(face for box in boxes for face in _box_faces(box))]
