@@ -43,12 +43,15 @@ def _fcurves_legacy(obj, action):
 ACTION_APIS = {"slotted": _fcurves_slotted, "layered": _fcurves_layered, "legacy": _fcurves_legacy}
 
 
-def newest_action_api(action: bpy.types.Action) -> str:
-    if hasattr(action, "fcurve_ensure_for_datablock"):
-        return "slotted"
-    if hasattr(action, "layers") and hasattr(action, "slots"):
-        return "layered"
-    return "legacy"
+def available_action_apis() -> list[str]:
+    """The action APIs this Blender has, newest first."""
+    rna = bpy.types.Action.bl_rna
+    has = {
+        "slotted": "fcurve_ensure_for_datablock" in rna.functions,
+        "layered": "layers" in rna.properties and "slots" in rna.properties,
+        "legacy": "fcurves" in rna.properties,
+    }
+    return [api for api in ACTION_APIS if has[api]]
 
 
 def _set_keys(fcurve: bpy.types.FCurve, frames: np.ndarray, values: np.ndarray) -> None:
@@ -84,7 +87,7 @@ def write_motion(
     obj.animation_data_create()
     action = bpy.data.actions.new(name)
     obj.animation_data.action = action
-    new_fcurve = ACTION_APIS[api or newest_action_api(action)](obj, action)
+    new_fcurve = ACTION_APIS[api or available_action_apis()[0]](obj, action)
     frames = np.arange(frame_start, frame_start + motion.num_frames, dtype=np.float64)
     quats = engine_to_bone_quats(motion.local_rotations, bone_rest_quats(obj, names))
     rest_root = np.array(obj.data.bones[names[0]].matrix_local)
