@@ -39,6 +39,24 @@ def _synth(args: argparse.Namespace) -> dict:
     return synthesise(args.bvh, args.out, seed=args.seed, report=terminal_bar("synth"))
 
 
+def _run(args: argparse.Namespace) -> dict:
+    from .progress import terminal_bar
+    from .stages import STAGES
+
+    names = args.stage or list(STAGES)
+    unknown = [n for n in names if n not in STAGES]
+    if unknown:
+        raise InputError(None, f"unknown stages {unknown}", f"Choose from {list(STAGES)}")
+    take = Path(args.take)
+    return {name: STAGES[name](take, terminal_bar(name)) for name in STAGES if name in names}
+
+
+def _eval(args: argparse.Namespace) -> dict:
+    from .evaluation import evaluate_take
+
+    return evaluate_take(args.take, args.motion)
+
+
 def _export(args: argparse.Namespace) -> dict:
     from .extension import blender_layer
 
@@ -73,6 +91,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="the take folder to write (replaced if it is a take)")
     p.add_argument("--seed", type=int, default=0, help="random seed: room, mounting, clocks, noise (default 0)")
     p.set_defaults(run=_synth)
+
+    p = sub.add_parser("run", help="run the pipeline on a take folder: every stage, or those named")
+    p.add_argument("take")
+    p.add_argument("--stage", nargs="*", default=None, help="stage names, run in pipeline order (default: all)")
+    p.set_defaults(run=_run)
+
+    p = sub.add_parser("eval", help="metrics of a take that has gt.npz (cm, cm/s, degrees, milliseconds)")
+    p.add_argument("take")
+    p.add_argument("--motion", choices=["est", "opt"], default="est", help="which motion to score (default est)")
+    p.set_defaults(run=_eval)
 
     p = sub.add_parser("export", help="a BVH clip or a take's motion as FBX, glTF binary or USD (needs bpy)")
     p.add_argument("source", help="a .bvh file or a take folder")

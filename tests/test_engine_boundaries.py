@@ -23,9 +23,9 @@ def test_no_engine_module_imports_bpy():
 def test_export_without_blender_names_the_way_out(tmp_path):
     # -S and no site-packages on the path: an interpreter that cannot see the bpy module.
     code = (
-        "import sys; sys.path.insert(0, %r); sys.path = [p for p in sys.path if 'site-packages' not in p]\n"
-        "from mee_addon.cli import main; sys.exit(main(['export', %r, '--format', 'fbx', '--out', %r]))"
-    ) % (str(ROOT), str(DEMO_BVH), str(tmp_path / "x.fbx"))
+        "import sys; sys.path.insert(0, {!r}); sys.path = [p for p in sys.path if 'site-packages' not in p]\n"
+        "from mee_addon.cli import main; sys.exit(main(['export', {!r}, '--format', 'fbx', '--out', {!r}]))"
+    ).format(str(ROOT), str(DEMO_BVH), str(tmp_path / "x.fbx"))
     done = subprocess.run([sys.executable, "-S", "-c", code], cwd=tmp_path, capture_output=True, text=True)
     assert done.returncode == 2
     assert "needs Blender" in done.stderr and "blender -b --command mee" in done.stderr
