@@ -9,10 +9,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from .errors import InputError, OutputError
+
+
+def _reporter(args: argparse.Namespace, label: str):
+    """Progress as a bar on a terminal, or as JSON lines for a parent process (Blender's jobs)."""
+    from .progress import json_lines, silent, terminal_bar
+
+    return {"bar": terminal_bar(label), "json": json_lines(), "none": silent}[args.progress]
 
 
 def _inspect(args: argparse.Namespace) -> dict:
@@ -33,14 +42,12 @@ def _inspect(args: argparse.Namespace) -> dict:
 
 
 def _synth(args: argparse.Namespace) -> dict:
-    from .progress import terminal_bar
     from .synth.session import synthesise
 
-    return synthesise(args.bvh, args.out, seed=args.seed, report=terminal_bar("synth"))
+    return synthesise(args.bvh, args.out, seed=args.seed, report=_reporter(args, "synth"))
 
 
 def _run(args: argparse.Namespace) -> dict:
-    from .progress import terminal_bar
     from .stages import STAGES
 
     names = args.stage or list(STAGES)
@@ -48,7 +55,7 @@ def _run(args: argparse.Namespace) -> dict:
     if unknown:
         raise InputError(None, f"unknown stages {unknown}", f"Choose from {list(STAGES)}")
     take = Path(args.take)
-    return {name: STAGES[name](take, terminal_bar(name)) for name in STAGES if name in names}
+    return {name: STAGES[name](take, _reporter(args, name)) for name in STAGES if name in names}
 
 
 def _eval(args: argparse.Namespace) -> dict:
@@ -67,9 +74,7 @@ def _export(args: argparse.Namespace) -> dict:
 def _demo(args: argparse.Namespace) -> dict:
     from .bench import DEMO_BVH
     from .extension import blender_layer
-    from .progress import terminal_bar
-
-    return blender_layer("demo").run_demo(args.bvh or DEMO_BVH, args.out, terminal_bar("demo"))
+    return blender_layer("demo").run_demo(args.bvh or DEMO_BVH, args.out, _reporter(args, "demo"))
 
 
 def _bench(args: argparse.Namespace) -> dict:
@@ -120,11 +125,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     for p in sub.choices.values():
         p.add_argument("--json", action="store_true", help="print one JSON object as the last line of stdout")
+        p.add_argument("--progress", choices=["bar", "json", "none"], default="bar",
+                       help="how long work reports progress: a bar on a terminal (default), JSON lines, or nothing")
     return parser
+
+
+def _exit_on_terminate() -> None:
+    """Turn SIGTERM (a cancelled job) into SystemExit, so partial outputs are cleaned up."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    _exit_on_terminate()
     try:
         result = args.run(args)
     except (InputError, OutputError) as exc:

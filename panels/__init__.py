@@ -3,8 +3,9 @@
 import bpy
 
 from .main_panel import MEE_PT_main
+from .take_panel import MEE_PT_take
 
-CLASSES = (MEE_PT_main,)
+CLASSES = (MEE_PT_main, MEE_PT_take)
 
 
 def register() -> None:

@@ -26,3 +26,37 @@ def blender():
     from mee_addon.extension import blender_layer
 
     return blender_layer
+
+
+CLIP_SECONDS = 2.0
+
+
+@pytest.fixture(scope="session")
+def short_take(tmp_path_factory):
+    """One synthetic take shared by the test modules: the protocol plus two seconds of walk."""
+    import numpy as np
+
+    from mee_addon.bvh import write_bvh
+    from mee_addon.retarget import retarget
+    from mee_addon.synth.session import synthesise
+
+    folder = tmp_path_factory.mktemp("synth")
+    clip = retarget(read_bvh(DEMO_BVH)).slice(0, int(CLIP_SECONDS * 30))
+    write_bvh(folder / "short.bvh", clip)
+    summary = synthesise(folder / "short.bvh", folder / "take", seed=3)
+    gt = dict(np.load(folder / "take" / "gt.npz"))
+    return {"dir": folder / "take", "summary": summary, "gt": gt}
+
+
+@pytest.fixture(scope="session")
+def extension(blender):
+    """The checkout registered in the bpy module as Blender would, unregistered at the end."""
+    import importlib
+
+    from mee_addon.extension import CHECKOUT_PACKAGE
+
+    blender("performer")  # loads the checkout as a package
+    package = importlib.import_module(CHECKOUT_PACKAGE)
+    package.register()
+    yield package
+    package.unregister()

@@ -51,7 +51,7 @@ def test_installs_enables_runs_and_toggles_cleanly(built_zip, tmp_path):
     assert "Traceback" not in done.stdout + done.stderr
     line = next(ln for ln in done.stdout.splitlines() if ln.startswith("REPORT "))
     report = json.loads(line[len("REPORT "):])
-    everything = {"import_operator": True, "export_operator": True, "panel": True}
+    everything = {"import_operator": True, "export_operator": True, "panel": True, "take_panel": True, "import_take_operator": True}
     nothing = dict.fromkeys(everything, False)
     assert report["enabled_after_install"]
     assert report["after_install"] == everything

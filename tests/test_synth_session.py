@@ -5,33 +5,23 @@ import json
 import cv2
 import numpy as np
 import pytest
-from conftest import DEMO_BVH
+from conftest import CLIP_SECONDS, DEMO_BVH
 
 from mee_addon import rotations as rot
-from mee_addon.bvh import read_bvh, write_bvh
 from mee_addon.capture.video import probe_video
 from mee_addon.capture.watch_csv import read_watch_csv
 from mee_addon.errors import InputError
 from mee_addon.motion import Motion
-from mee_addon.retarget import retarget
 from mee_addon.skeleton import Skeleton
 from mee_addon.synth import protocol as proto
 from mee_addon.synth.render import render_frame
 from mee_addon.synth.room import Room
 from mee_addon.synth.session import _arm_capsules, synthesise
 
-CLIP_SECONDS = 2.0
-
 
 @pytest.fixture(scope="module")
-def take(tmp_path_factory):
-    """One take of the protocol plus two seconds of the bundled walk."""
-    folder = tmp_path_factory.mktemp("synth")
-    clip = retarget(read_bvh(DEMO_BVH)).slice(0, int(CLIP_SECONDS * 30))
-    write_bvh(folder / "short.bvh", clip)
-    summary = synthesise(folder / "short.bvh", folder / "take", seed=3)
-    gt = dict(np.load(folder / "take" / "gt.npz"))
-    return {"dir": folder / "take", "summary": summary, "gt": gt}
+def take(short_take):
+    return short_take
 
 
 def _truth_motion(gt) -> Motion:

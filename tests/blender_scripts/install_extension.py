@@ -24,6 +24,8 @@ def registered() -> dict:
         "import_operator": hasattr(bpy.types, "MEE_OT_import_bvh"),
         "export_operator": hasattr(bpy.types, "MEE_OT_export_performer"),
         "panel": hasattr(bpy.types, "MEE_PT_main"),
+        "take_panel": hasattr(bpy.types, "MEE_PT_take"),
+        "import_take_operator": hasattr(bpy.types, "MEE_OT_import_take"),
     }
 
 
