@@ -38,7 +38,30 @@ def keyframes(repeat: int) -> dict:
     return blender_layer("keyframe_bench").measure(motion, repeat=repeat)
 
 
-BENCHMARKS: dict[str, Callable[[int], dict]] = {"keyframes": keyframes}
+def synth(repeat: int) -> dict:
+    """A 60 s synthetic take (the protocol, then the bundled walk looped) written from scratch."""
+    import statistics
+    import tempfile
+    import time
+
+    from .bvh import write_bvh
+    from .synth.protocol import PERFORMANCE_START_S
+    from .synth.session import synthesise
+
+    take_s = 60.0
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        write_bvh(Path(tmp) / "clip.bvh", looped_demo_motion(take_s - PERFORMANCE_START_S))
+        for n in range(max(1, min(repeat, 3))):  # each run takes tens of seconds
+            start = time.perf_counter()
+            summary = synthesise(Path(tmp) / "clip.bvh", Path(tmp) / f"take{n}", seed=n)
+            runs.append(time.perf_counter() - start)
+    wall = statistics.median(runs)
+    return {"take_s": round(summary["duration_s"], 2), "frames": summary["frames"], "wall_s": round(wall, 2),
+            "realtime_factor": round(summary["duration_s"] / wall, 2), "runs": len(runs)}
+
+
+BENCHMARKS: dict[str, Callable[[int], dict]] = {"keyframes": keyframes, "synth": synth}
 
 
 def run_benchmarks(only: list[str] | None = None, repeat: int = 5) -> dict:
