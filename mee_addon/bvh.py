@@ -18,7 +18,7 @@ import numpy as np
 from . import atomic
 from . import rotations as rot
 from .errors import InputError
-from .motion import Motion
+from .motion import Motion, chain_transforms
 
 #: Y-up to Z-up: (x, y, z) -> (x, -z, y). A character facing +Z in the file faces -Y.
 Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -95,18 +95,8 @@ class BvhClip:
     def global_transforms(self, unit: str = "auto") -> tuple[np.ndarray, np.ndarray]:
         """World positions (T, J, 3) in metres and rotations (T, J, 3, 3), in the engine's Z-up frame."""
         translations, locals_ = self.local_transforms()
-        scale = self.unit_scale(unit)
-        frames, joints = translations.shape[:2]
-        positions = np.empty((frames, joints, 3))
-        globals_ = np.empty((frames, joints, 3, 3))
-        for j, p in enumerate(self.parents):
-            if p < 0:
-                globals_[:, j] = locals_[:, j]
-                positions[:, j] = translations[:, j]
-            else:
-                globals_[:, j] = globals_[:, p] @ locals_[:, j]
-                positions[:, j] = positions[:, p] + (globals_[:, p] @ translations[:, j, :, None])[..., 0]
-        positions = positions * scale @ Y_UP_TO_Z_UP.T
+        positions, globals_ = chain_transforms(self.parents, translations, locals_)
+        positions = positions * self.unit_scale(unit) @ Y_UP_TO_Z_UP.T
         globals_ = Y_UP_TO_Z_UP @ globals_ @ Y_UP_TO_Z_UP.T
         return positions, globals_
 

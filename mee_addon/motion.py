@@ -63,21 +63,31 @@ class Motion:
 def forward_kinematics(
     skeleton: Skeleton, root_translation: np.ndarray, local_matrices: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """World positions and rotations from local rotation matrices (T, J, 3, 3).
+    """World positions and rotations from local rotation matrices (T, J, 3, 3)."""
+    translations = np.broadcast_to(skeleton.offsets, local_matrices.shape[:2] + (3,)).copy()
+    translations[:, 0] = root_translation
+    return chain_transforms(skeleton.parents, translations, local_matrices)
 
-    Loops over joints, never over frames: each step is one batched matrix product over
-    the whole clip, which keeps an hour of motion in well under a second.
+
+def chain_transforms(
+    parents: tuple[int, ...], local_translations: np.ndarray, local_matrices: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (T, J, 3) and rotations (T, J, 3, 3) down a joint tree.
+
+    ``local_translations`` (T, J, 3) are each joint's position in its parent's frame (the
+    root's in the world). Loops over joints, never over frames: each step is one batched
+    product over the whole clip, which keeps an hour of motion in well under a second.
     """
     frames, joints = local_matrices.shape[:2]
     positions = np.empty((frames, joints, 3))
     globals_ = np.empty((frames, joints, 3, 3))
-    for j, p in enumerate(skeleton.parents):
+    for j, p in enumerate(parents):
         if p < 0:
             globals_[:, j] = local_matrices[:, j]
-            positions[:, j] = root_translation
+            positions[:, j] = local_translations[:, j]
         else:
             globals_[:, j] = globals_[:, p] @ local_matrices[:, j]
-            positions[:, j] = positions[:, p] + globals_[:, p] @ skeleton.offsets[j]
+            positions[:, j] = positions[:, p] + (globals_[:, p] @ local_translations[:, j, :, None])[..., 0]
     return positions, globals_
 
 

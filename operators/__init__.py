@@ -8,12 +8,4 @@ from .import_take import MEE_OT_cancel_job, MEE_OT_import_take
 
 CLASSES = (MEE_OT_import_bvh, MEE_OT_export_performer, MEE_OT_import_take, MEE_OT_cancel_job)
 
-
-def register() -> None:
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister() -> None:
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -3,14 +3,12 @@
 import bpy
 
 from ..operators.export_performer import active_performer
+from .sidebar import MEESidebar
 
 
-class MEE_PT_main(bpy.types.Panel):
+class MEE_PT_main(MEESidebar, bpy.types.Panel):
     bl_idname = "MEE_PT_main"
     bl_label = "MEE Mocap"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "MEE"
 
     def draw(self, context):
         layout = self.layout

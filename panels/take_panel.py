@@ -7,6 +7,7 @@ import bpy
 
 from ..operators import jobs
 from ..operators.import_take import TAKE_PROP
+from .sidebar import MEESidebar
 
 
 def _draw_summary(layout, folder: Path) -> None:
@@ -25,12 +26,9 @@ def _draw_summary(layout, folder: Path) -> None:
             col.label(text=warning, icon="ERROR")
 
 
-class MEE_PT_take(bpy.types.Panel):
+class MEE_PT_take(MEESidebar, bpy.types.Panel):
     bl_idname = "MEE_PT_take"
     bl_label = "Take"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "MEE"
 
     def draw(self, context):
         layout = self.layout
