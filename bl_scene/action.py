@@ -75,29 +75,47 @@ def set_scene_timing(scene: bpy.types.Scene, fps: float, frame_start: int, frame
     scene.frame_end = frame_start + frames - 1
 
 
-def write_motion(
-    obj: bpy.types.Object, motion: Motion, name: str = "MEE_Motion", frame_start: int = 1, api: str | None = None
+Curve = tuple[str, int, str, np.ndarray]  # data path, array index, group, one value a frame
+
+
+def write_curves(
+    obj: bpy.types.ID, name: str, curves: list[Curve], frame_start: int = 1, api: str | None = None
 ) -> bpy.types.Action:
-    """Key every joint's rotation and the root's location on every frame of ``motion``.
+    """One new action on ``obj`` holding ``curves``, a key on every frame from ``frame_start``.
 
     ``api`` forces one of ``ACTION_APIS`` (5.0 still runs the 4.4 one, so both are tested);
     by default the newest this Blender has.
     """
-    names = motion.skeleton.names
     obj.animation_data_create()
     action = bpy.data.actions.new(name)
     obj.animation_data.action = action
     new_fcurve = ACTION_APIS[api or available_action_apis()[0]](obj, action)
-    frames = np.arange(frame_start, frame_start + motion.num_frames, dtype=np.float64)
+    for path, index, group, values in curves:
+        frames = np.arange(frame_start, frame_start + len(values), dtype=np.float64)
+        _set_keys(new_fcurve(path, index, group), frames, values)
+    return action
+
+
+def write_motion(
+    obj: bpy.types.Object, motion: Motion, name: str = "MEE_Motion", frame_start: int = 1, api: str | None = None
+) -> bpy.types.Action:
+    """Key every joint's rotation and the root's location on every frame of ``motion``."""
+    names = motion.skeleton.names
     quats = engine_to_bone_quats(motion.local_rotations, bone_rest_quats(obj, names))
     rest_root = np.array(obj.data.bones[names[0]].matrix_local)
     # The root bone moves in its own rest frame, from its rest head.
     location = (motion.root_translation - rest_root[:3, 3]) @ rest_root[:3, :3]
-    for j, joint in enumerate(names):
-        path = f'pose.bones["{joint}"].rotation_quaternion'
-        for k in range(4):
-            _set_keys(new_fcurve(path, k, joint), frames, quats[:, j, k])
-    for k in range(3):
-        _set_keys(new_fcurve(f'pose.bones["{names[0]}"].location', k, names[0]), frames, location[:, k])
+    curves = [(f'pose.bones["{joint}"].rotation_quaternion', k, joint, quats[:, j, k]) for j, joint in enumerate(names) for k in range(4)]
+    curves += [(f'pose.bones["{names[0]}"].location', k, names[0], location[:, k]) for k in range(3)]
+    action = write_curves(obj, name, curves, frame_start, api)
     set_scene_timing(bpy.context.scene, motion.fps, frame_start, motion.num_frames)
     return action
+
+
+def write_object_motion(obj: bpy.types.Object, location: np.ndarray, quat_xyzw: np.ndarray, name: str) -> bpy.types.Action:
+    """Key an object's location (T, 3) and rotation (T, 4) on every frame, from frame 1."""
+    obj.rotation_mode = "QUATERNION"
+    wxyz = np.concatenate([quat_xyzw[:, 3:], quat_xyzw[:, :3]], axis=1)
+    curves = [("location", k, "Object Transforms", location[:, k]) for k in range(3)]
+    curves += [("rotation_quaternion", k, "Object Transforms", wxyz[:, k]) for k in range(4)]
+    return write_curves(obj, name, curves)
