@@ -18,6 +18,8 @@ def _draw_summary(layout, folder: Path) -> None:
     summary = json.loads(summary_path.read_text())
     video = summary["video"]
     layout.label(text=f"Video: {video['frames']} frames, {video['fps']:.3f} fps, {video['duration_s']:.1f} s", icon="FILE_MOVIE")
+    for warning in video.get("warnings", []):
+        layout.label(text=warning, icon="ERROR")
     for side, watch in summary["watches"].items():
         col = layout.column(align=True)
         col.label(text=f"{side.title()} watch: {watch['rate_hz']:.1f} Hz, {watch['duration_s']:.1f} s", icon="TIME")

@@ -224,14 +224,18 @@ def _unit_rows(values: np.ndarray) -> np.ndarray:
     return values / np.where(norms > 0, norms, 1.0)
 
 
-def stabilisation(settings: Mapping[str, str | np.ndarray]) -> bool | None:
-    """Whether the camera stabilised the image, from its EISA/EISE settings; None if unknown.
+#: IORI further than this from identity anywhere in a clip means the image was stabilised.
+STABILISED_IORI_DEG = 0.5
+
+
+def stabilisation(settings: Mapping[str, str | np.ndarray], iori: np.ndarray | None = None) -> bool | None:
+    """Whether the camera stabilised the image; None if the file cannot tell.
 
     EISA (stabilisation applied) wins over EISE (enabled). GoPro does not document their
     values, so any word other than an off word (N, OFF, N/A, ...) counts as on, for example
-    a HyperSmooth mode name; check this against HERO8+ files. For files without these keys,
-    IORI (the image's rotation against the body, per frame) is the evidence to add here: an
-    IORI that stays at identity means no stabilisation.
+    a HyperSmooth mode name; check this against HERO8+ files. Without these keys, IORI (the
+    image's rotation against the body, unit quaternions per sample) is the evidence: one
+    that stays at identity means the picture was not turned.
     """
     for key in ("EISA", "EISE"):
         if key in settings:
@@ -239,4 +243,7 @@ def stabilisation(settings: Mapping[str, str | np.ndarray]) -> bool | None:
             if isinstance(value, str):
                 return value.strip().upper() not in _OFF_WORDS
             return bool(np.any(value))
+    if iori is not None and len(iori):
+        angle = 2.0 * np.degrees(np.arccos(np.clip(np.abs(iori[:, 3]), 0.0, 1.0)))
+        return bool(angle.max() > STABILISED_IORI_DEG)
     return None

@@ -115,6 +115,8 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
     timecode = _timecode(movie)
     chunks = _gpmf_chunks(movie)
     spans = _payload_spans(movie, video.duration_s)
+    telemetry = _telemetry_summary(chunks, spans)
+    iori = read_telemetry(path)["IORI"].values if "IORI" in telemetry else None
     return VideoInfo(
         path=movie.path,
         frames=int(video.sizes.size),
@@ -125,8 +127,8 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
         creation_time=movie.created,
         timecode=timecode[0] if timecode else None,
         timecode_s=timecode[1] if timecode else None,
-        stabilised=gpmf.stabilisation(_settings(movie)),
-        telemetry=_telemetry_summary(chunks, spans),
+        stabilised=gpmf.stabilisation(_settings(movie), iori),
+        telemetry=telemetry,
     )
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .. import atomic
 from ..capture.imu_stream import save_imu_npz
+from ..capture.stabilisation import stabilisation_warning
 from ..capture.video import probe_video
 from ..capture.watch_csv import read_watch_csv
 from ..errors import InputError
@@ -42,10 +43,12 @@ def run(folder: Path, report: Report) -> dict:
     report(0.6, "reading video")
     video = probe_video(folder / take["video"])
     camera_start = _camera_start(take, video.creation_time, folder)
+    warning = stabilisation_warning(video.stabilised, video.telemetry)
     summary = {
         "video": {"file": take["video"], "frames": video.frames, "fps": video.fps, "duration_s": video.duration_s,
                   "width": video.width, "height": video.height, "stabilised": video.stabilised,
-                  "telemetry": video.telemetry, "camera_start_wall_time": camera_start.isoformat()},
+                  "telemetry": video.telemetry, "camera_start_wall_time": camera_start.isoformat(),
+                  "warnings": [warning] if warning else []},
         "watches": {},
     }
     for side, stream in streams.items():
