@@ -97,9 +97,11 @@ def write_curves(
 
 
 def write_motion(
-    obj: bpy.types.Object, motion: Motion, name: str = "MEE_Motion", frame_start: int = 1, api: str | None = None
+    obj: bpy.types.Object, motion: Motion, name: str = "MEE_Motion", frame_start: int = 1, api: str | None = None,
+    extra: list[Curve] = (),
 ) -> bpy.types.Action:
-    """Key every joint's rotation and the root's location on every frame of ``motion``."""
+    """Key every joint's rotation and the root's location on every frame of ``motion``,
+    plus any ``extra`` curves (foot contacts, say) in the same action."""
     names = motion.skeleton.names
     quats = engine_to_bone_quats(motion.local_rotations, bone_rest_quats(obj, names))
     rest_root = np.array(obj.data.bones[names[0]].matrix_local)
@@ -107,7 +109,7 @@ def write_motion(
     location = (motion.root_translation - rest_root[:3, 3]) @ rest_root[:3, :3]
     curves = [(f'pose.bones["{joint}"].rotation_quaternion', k, joint, quats[:, j, k]) for j, joint in enumerate(names) for k in range(4)]
     curves += [(f'pose.bones["{names[0]}"].location', k, names[0], location[:, k]) for k in range(3)]
-    action = write_curves(obj, name, curves, frame_start, api)
+    action = write_curves(obj, name, [*curves, *extra], frame_start, api)
     set_scene_timing(bpy.context.scene, motion.fps, frame_start, motion.num_frames)
     return action
 

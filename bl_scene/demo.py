@@ -1,7 +1,8 @@
-"""The demo: a synthetic capture of the bundled clip, imported, with its performer, saved and exported.
+"""The demo: a synthetic capture of the bundled clip through the whole pipeline, saved and exported.
 
-Until motion estimation lands, the performer plays the take's ground truth (the protocol,
-then the clip), in step with the head-camera video loaded as a Movie Clip.
+The scene holds the estimated performer, the solved head camera over its video and the
+point cloud, all in the world the calibration found; the ground truth rides along as a
+second armature so the estimate can be judged by eye.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from ..mee_addon.stages import STAGES
 from ..mee_addon.synth.session import synthesise
 from .export import FORMATS, export_performer
 from .performer import add_performer
+from .take_scene import STAGE_RESULTS
 
 
 def save_blend(path: Path) -> Path:
@@ -31,14 +33,20 @@ def run_demo(bvh: str | os.PathLike, out_dir: str | os.PathLike, report: Report 
     out = Path(out_dir)
     check_writable_dir(out / "demo.blend")
     take = out / "demo_take"
-    synthesise(bvh, take, seed=0, report=lambda f, m: report(0.7 * f, f"synthesising: {m}"))
-    STAGES["import"](take, silent)
-    report(0.75, "building the scene")
+    synthesise(bvh, take, seed=0, report=lambda f, m: report(0.3 * f, f"synthesising: {m}"))
+    for n, (name, stage) in enumerate(STAGES.items()):
+        report(0.3 + 0.5 * n / len(STAGES), f"stage {name}")
+        stage(take, silent)
+    report(0.8, "building the scene")
     bpy.ops.wm.read_homefile(use_empty=True)
-    motion = load_motion(take / "gt.npz")
-    performer = add_performer(motion, name="MEE_Performer")
     clip = bpy.data.movieclips.load(str((take / "head.mp4").resolve()))
     bpy.context.scene.active_clip = clip
+    truth = add_performer(load_motion(take / "gt.npz"), name="MEE_GroundTruth")
+    truth.location.x = 1.5  # beside the estimate, not inside it
+    for name in ("calibrate", "estimate"):
+        STAGE_RESULTS[name](take)
+    performer = bpy.data.objects["MEE_Estimated"]
+    motion = load_motion(take / "motion_est.npz")
     files = {"take": str(take), "blend": str(save_blend(out / "demo.blend"))}
     for n, fmt in enumerate(FORMATS, start=1):
         report(0.8 + 0.2 * n / (len(FORMATS) + 1), f"exporting {fmt}")

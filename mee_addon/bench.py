@@ -61,7 +61,21 @@ def synth(repeat: int) -> dict:
             "realtime_factor": round(summary["duration_s"] / wall, 2), "runs": len(runs)}
 
 
-BENCHMARKS: dict[str, Callable[[int], dict]] = {"keyframes": keyframes, "synth": synth}
+def slam(repeat: int) -> dict:
+    """Camera tracking of a 5 s synthetic clip against a plain pycolmap run on the same frames."""
+    from .tracking.benchmark import compare_with_plain_pycolmap
+
+    return compare_with_plain_pycolmap(repeat)
+
+
+def inference(repeat: int) -> dict:
+    """F_est over two minutes of motion (3600 frames) on 2 threads, as one take: frames a second."""
+    from .estimation.infer import measure_speed
+
+    return measure_speed(looped_demo_motion(120.0), repeat)
+
+
+BENCHMARKS: dict[str, Callable[[int], dict]] = {"keyframes": keyframes, "synth": synth, "slam": slam, "inference": inference}
 
 
 def run_benchmarks(only: list[str] | None = None, repeat: int = 5) -> dict:

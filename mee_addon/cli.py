@@ -55,6 +55,10 @@ def _run(args: argparse.Namespace) -> dict:
     if unknown:
         raise InputError(None, f"unknown stages {unknown}", f"Choose from {list(STAGES)}")
     take = Path(args.take)
+    if args.segment or args.swap_watches is not None:
+        from .stages.calibrate import save_overrides
+
+        save_overrides(take, args.segment, args.swap_watches)
     return {name: STAGES[name](take, _reporter(args, name)) for name in STAGES if name in names}
 
 
@@ -83,6 +87,27 @@ def _bench(args: argparse.Namespace) -> dict:
     return run_benchmarks(args.only, repeat=args.repeat)
 
 
+def _train(args: argparse.Namespace) -> dict:
+    from .estimation.train import train_from_archive
+
+    return train_from_archive(args.out, args.minutes, seed=args.seed, steps=args.steps, dual=not args.no_dual,
+                              two_stage=not args.single_stage, archive=args.data, threads=args.threads)
+
+
+def _eval_bvh(args: argparse.Namespace) -> dict:
+    from .estimation.evaluate import evaluate_bvh
+
+    return evaluate_bvh(args.bvh, head=args.head, weights=args.weights)
+
+
+def _slam(args: argparse.Namespace) -> dict:
+    from .tracking.solve import SolveOptions, parse_intrinsics, solve_video
+
+    known = parse_intrinsics(args.intrinsics) if args.intrinsics else None
+    summary = solve_video(args.video, args.out, known, SolveOptions(threads=args.threads), _reporter(args, "slam"))
+    return {"video": str(args.video), "out": str(args.out), **summary}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mee_addon", description="MEE: full-body motion from two watches and a head camera.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -100,6 +125,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run the pipeline on a take folder: every stage, or those named")
     p.add_argument("take")
     p.add_argument("--stage", nargs="*", default=None, help="stage names, run in pipeline order (default: all)")
+    p.add_argument("--segment", action="append", default=[], metavar="NAME=START:END",
+                   help="set a calibration segment by hand, in video seconds (NAME=auto: detect it again); kept in take.json")
+    p.add_argument("--swap-watches", action=argparse.BooleanOptionalAction, default=None,
+                   help="the watch files are on the other wrists than their names say; kept in take.json")
     p.set_defaults(run=_run)
 
     p = sub.add_parser("eval", help="metrics of a take that has gt.npz (cm, cm/s, degrees, milliseconds)")
@@ -113,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output file")
     p.set_defaults(run=_export)
 
-    p = sub.add_parser("demo", help="the bundled clip as an animated performer: .blend, .fbx, .glb, .usd (needs bpy)")
+    p = sub.add_parser("demo", help="a synthetic take of the bundled clip, imported, with its performer: .blend, .fbx, .glb, .usd (needs bpy)")
     p.add_argument("--out", default="out", help="output folder (default: out)")
     p.add_argument("--bvh", default=None, help="another BVH clip instead of the bundled one")
     p.set_defaults(run=_demo)
@@ -122,6 +151,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", nargs="*", default=None, help="benchmark names to run (default: all)")
     p.add_argument("--repeat", type=int, default=5, help="runs of each fast measurement (default 5)")
     p.set_defaults(run=_bench)
+
+    p = sub.add_parser("train", help="train the motion estimator F_est on the Bandai Namco clips (CPU, about an hour)")
+    p.add_argument("--out", required=True, help="checkpoint to write (.safetensors), the best on validation")
+    p.add_argument("--minutes", type=float, default=62.0, help="wall-time cap; the schedule shortens to fit (default 62)")
+    p.add_argument("--steps", type=int, default=5000, help="optimiser steps of the schedule (default 5000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--data", default=None, help="the Bandai Namco archive (default: ../shared/data/bandai-namco-motion.tar.xz)")
+    p.add_argument("--no-dual", action="store_true", help="ablation: heading-normalised input only")
+    p.add_argument("--single-stage", action="store_true", help="ablation: no end-effector stage")
+    p.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    p.set_defaults(run=_train)
+
+    p = sub.add_parser("eval-bvh", help="synthesise a clip's sensor inputs, estimate the motion, score it against the clip")
+    p.add_argument("--bvh", required=True)
+    p.add_argument("--head", choices=["gt", "slam"], default="gt", help="head poses: the clip's own (gt) or from SLAM")
+    p.add_argument("--weights", default=None, help="F_est checkpoint (default: the bundled weights)")
+    p.set_defaults(run=_eval_bvh)
+
+    p = sub.add_parser("slam", help="camera trajectory of any video: camera.npz (a pose every frame) and points.ply")
+    p.add_argument("--video", required=True, help="the head camera's MP4/MOV")
+    p.add_argument("--out", required=True, help="folder for camera.npz and points.ply")
+    p.add_argument("--intrinsics", default=None, help="fx,fy,cx,cy in pixels of the video (default: estimated)")
+    p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
+    p.set_defaults(run=_slam)
 
     for p in sub.choices.values():
         p.add_argument("--json", action="store_true", help="print one JSON object as the last line of stdout")
@@ -136,16 +189,24 @@ def _exit_on_terminate() -> None:
         signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
 
 
+def _fail(args: argparse.Namespace, message: str) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    if args.json:
+        print(json.dumps({"error": message}))
+    return 2
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     _exit_on_terminate()
     try:
         result = args.run(args)
     except (InputError, OutputError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        if args.json:
-            print(json.dumps({"error": str(exc)}))
-        return 2
+        return _fail(args, str(exc))
+    except ModuleNotFoundError as exc:
+        # Inside Blender the extension's wheels may lack what a stage needs (scipy, torch, pycolmap).
+        return _fail(args, f"'{args.command}' needs the Python package '{exc.name}', which {sys.executable} does not have; "
+                           "run it in the project's environment (make setup) or install the package for this Python")
     if args.json:
         print(json.dumps(result))
     else:

@@ -5,6 +5,8 @@ from pathlib import Path
 
 import bpy
 
+from ..mee_addon.stages import STAGES
+from ..mee_addon.stages.record import read_stage
 from ..operators import jobs
 from ..operators.import_take import TAKE_PROP
 from .sidebar import MEESidebar
@@ -28,6 +30,41 @@ def _draw_summary(layout, folder: Path) -> None:
             col.label(text=warning, icon="ERROR")
 
 
+#: Button labels of the stages after import, as animators know them.
+STAGE_LABELS = {"slam": "Solve Camera", "calibrate": "Calibrate", "estimate": "Estimate Motion"}
+
+
+def _draw_stages(layout, folder: Path, busy: bool) -> None:
+    for stage in STAGES:
+        if stage == "import":
+            continue
+        record = read_stage(folder, stage)
+        row = layout.row(align=True)
+        row.enabled = not busy
+        op = row.operator("mee.run_stage", text=STAGE_LABELS.get(stage, stage.title()), icon="CHECKMARK" if record else "PLAY")
+        op.stage = stage
+        if record:
+            row.label(text=f"{record['seconds']:.1f} s")
+
+
+def _draw_calibration(layout, folder: Path) -> None:
+    calibration = json.loads((folder / "calibration.json").read_text())
+    layout.label(text="Calibration", icon="ORIENTATION_GIMBAL")
+    for finding in calibration.get("findings", []):
+        layout.label(text=finding["message"], icon="ERROR" if finding["severity"] == "error" else "INFO")
+    col = layout.column(align=True)
+    for name, seg in calibration.get("segments", {}).items():
+        hand = "set by hand" if seg["source"] != "detected" else f"detected, {seg['confidence']:.0%}"
+        col.label(text=f"{name}: {seg['start_s']:.2f}-{seg['end_s']:.2f} s ({hand})")
+    row = layout.row(align=True)
+    row.operator("mee.set_segment", icon="TIME")
+    row.operator("mee.swap_watches", icon="ARROW_LEFTRIGHT")
+    for name in calibration.get("plots", []):
+        image = bpy.data.images.get(name)
+        if image is not None:
+            layout.template_icon(icon_value=image.preview_ensure().icon_id, scale=8.0)
+
+
 class MEE_PT_take(MEESidebar, bpy.types.Panel):
     bl_idname = "MEE_PT_take"
     bl_label = "Take"
@@ -49,3 +86,6 @@ class MEE_PT_take(MEESidebar, bpy.types.Panel):
         if job is None and ended is not None and ended.error:
             layout.label(text=ended.error, icon="ERROR")
         _draw_summary(layout.box(), folder)
+        _draw_stages(layout.column(align=True), folder, busy=job is not None)
+        if (folder / "calibration.json").exists():
+            _draw_calibration(layout.box(), folder)

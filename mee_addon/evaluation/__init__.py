@@ -12,14 +12,17 @@ from pathlib import Path
 
 import numpy as np
 
+from ..calibration.evaluate import evaluate_calibration
 from ..errors import InputError
+from ..estimation.metrics import evaluate_take_motion
 from ..stages import STAGES
 from ..stages.record import read_stage
+from ..tracking.accuracy import evaluate_slam
 
 Evaluator = Callable[[Path, dict, str], dict]
 
 #: Evaluators in pipeline order; each gets (take folder, ground truth arrays, "est" or "opt").
-EVALUATORS: list[Evaluator] = []
+EVALUATORS: list[Evaluator] = [evaluate_slam, evaluate_calibration, evaluate_take_motion]
 
 
 def load_ground_truth(take: Path) -> dict[str, np.ndarray]:

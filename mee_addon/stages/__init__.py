@@ -11,11 +11,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..progress import Report
-from . import import_take
+from . import calibrate, estimate, import_take, slam
 
 StageFn = Callable[[Path, Report], dict]
 
 #: Stage name -> function, in pipeline order.
 STAGES: dict[str, StageFn] = {
     "import": import_take.run,
+    "slam": slam.run,
+    "calibrate": calibrate.run,
+    "estimate": estimate.run,
 }

@@ -1,0 +1,130 @@
+"""The user mistakes the protocol invites, each caught with a message that says what to redo.
+
+Missing segments stop the stage (nothing can be calibrated without them); the rest are
+findings written to calibration.json and shown in the panel, because the result may still be
+usable, or one switch away from it (``--swap-watches``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..capture.imu_stream import ImuStream
+from ..errors import InputError
+from .imu_calibration import WatchCalibration
+from .segments import BoardSearch, Segment
+from .time_sync import ClockSync
+
+#: Two still parts of the board segment whose attitudes differ this much: a watch was moved.
+BOARD_MOVED_DEG = 2.0
+SYNC_RESIDUAL_WARN_S = 1.0 / 30.0
+#: Placements fitting this many times better in another order, and more than 2 cm off in the
+#: protocol's, were put down out of order.
+ORDER_MARGIN = 4.0
+ORDER_MIN_ERROR_M = 0.02
+
+REDO = {
+    "board": "lay both watches face up on the board, aligned with its axes, untouched for 3 s at the start",
+    "tpose": "after strapping the watches on, stand in a T-pose facing along the board's -y axis for 3 s",
+    "mark": "put the camera on each of the four board marks in turn (1 and 2 on the y axis, then 3 and 4 on x), 2 s each",
+    "still": "put the camera back on your head and stand still for 10 s",
+    "swing": "after standing still, swing both arms up towards the camera and down three times",
+}
+
+
+@dataclass(frozen=True)
+class Finding:
+    code: str
+    severity: str  # "warning" or "error"
+    message: str
+
+    def to_json(self) -> dict:
+        return {"code": self.code, "severity": self.severity, "message": self.message}
+
+
+def missing_segment(where: str, name: str, searched: str) -> InputError:
+    """The stage cannot go on: the segment is neither in the signals nor set by hand."""
+    kind = "mark" if name.startswith("mark") else name
+    return InputError(where, f"no {name} segment found ({searched})",
+                      f"Record the protocol again ({REDO[kind]}), or give its time range in video "
+                      f"seconds with --segment {name}=START:END")
+
+
+def watches_swapped(left: WatchCalibration, right: WatchCalibration, files: tuple[str, str]) -> list[Finding]:
+    """In the T-pose a watch's x axis runs along the forearm towards the hand: towards +X on
+    the left arm, -X on the right. Both the wrong way round means the files are swapped."""
+    left_x, right_x = left.R_wrist_device[0, 0], right.R_wrist_device[0, 0]
+    if left_x < 0 < right_x:
+        return [Finding("watches_swapped", "error",
+                        f"{files[0]} looks like the right wrist's and {files[1]} like the left's (in the T-pose each "
+                        "watch's x axis points along the other arm): run calibrate again with --swap-watches "
+                        "(or set \"swap_watches\": true in take.json), or wear the watches on the wrists their files name")]
+    return []
+
+
+def board_moved(stream: ImuStream, clock_offset_s: float, search: BoardSearch, side: str) -> list[Finding]:
+    """A nudge splits the board's stillness into parts with different attitudes; the longest
+    part was used, so any other part that disagrees with it casts doubt on it."""
+    video_t = stream.time_s - clock_offset_s
+
+    def attitude(span: tuple[float, float]):
+        chosen = (video_t >= span[0]) & (video_t <= span[1])
+        return stream.rotation[chosen].mean() if chosen.sum() >= 3 else None
+
+    used = search.segment
+    reference = attitude((used.start, used.end))
+    angles = {span: np.degrees((reference.inv() * other).magnitude()) for span in search.still_parts
+              if reference is not None and (other := attitude(span)) is not None}
+    if not angles or max(angles.values()) < BOARD_MOVED_DEG:
+        return []
+    span = max(angles, key=angles.get)
+    return [Finding("board_moved", "error",
+                    f"the {side} watch ({stream.source}) lay {angles[span]:.1f} degrees differently on the board at "
+                    f"{span[0]:.1f}-{span[1]:.1f} s of the video than at {used.start:.1f}-{used.end:.1f} s, which the "
+                    f"calibration used: it was moved. If it was not aligned with the board then, {REDO['board']} and "
+                    "record again, or set --segment board=START:END to a time both watches lay aligned")]
+
+
+def placement_order(order: tuple[int, ...], best_cost: float, protocol_cost: float) -> list[Finding]:
+    if order == tuple(range(len(order))) or protocol_cost < ORDER_MARGIN * best_cost or protocol_cost < ORDER_MIN_ERROR_M**2:
+        return []
+    said = ", ".join(str(mark + 1) for mark in order)
+    return [Finding("placements_out_of_order", "warning",
+                    f"the camera placements fit the board only in the order of marks {said} "
+                    f"({np.sqrt(protocol_cost) * 100:.0f} cm off in the order 1, 2, 3, 4, {np.sqrt(best_cost) * 100:.1f} cm in "
+                    f"this one); that order was used. If it is wrong, {REDO['mark']} and record again")]
+
+
+def sync_quality(sync: ClockSync, side: str, swings_expected: int) -> list[Finding]:
+    found = []
+    if len(sync.video_tops_s) < swings_expected:
+        found.append(Finding("few_swings", "warning",
+                             f"only {len(sync.video_tops_s)} of {swings_expected} arm swings matched on the {side} watch; "
+                             f"the sync is less certain. Next time, {REDO['swing']}"))
+    if sync.residual_s > SYNC_RESIDUAL_WARN_S:
+        found.append(Finding("sync_residual", "warning",
+                             f"the {side} watch's swings disagree with the video by {sync.residual_s * 1000:.0f} ms (RMS); "
+                             f"check the swing segment ({REDO['swing']}) or set it with --segment swing=START:END"))
+    return found
+
+
+def camera_coverage(aligned: np.ndarray) -> list[Finding]:
+    """``aligned``: per performance frame, whether the camera pose is in the aligned SLAM model."""
+    share = float(np.mean(aligned)) if len(aligned) else 1.0
+    if share >= 0.95:
+        return []
+    return [Finding("camera_track_split", "warning",
+                    f"only {100 * share:.0f}% of the performance has camera poses in the SLAM model that the board "
+                    "placements align; the head poses of the other frames are held from their neighbours. "
+                    "Run SLAM again (more texture in view, slower head turns), or keep the performance in view of the "
+                    "room seen during the protocol")]
+
+
+def low_confidence(segments: dict[str, Segment], threshold: float = 0.5) -> list[Finding]:
+    return [Finding("low_confidence", "warning",
+                    f"the {name} segment ({s.start:.1f}-{s.end:.1f} s) was found with confidence {s.confidence:.2f}; "
+                    f"check it in the plot and set it with --segment {name}=START:END if it is wrong")
+            for name, s in segments.items() if s.source == "detected" and s.confidence < threshold]
+

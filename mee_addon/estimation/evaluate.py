@@ -1,0 +1,38 @@
+"""Scoring F_est on a BVH clip end to end (``eval-bvh``) and on the validation split."""
+
+from __future__ import annotations
+
+import os
+import time
+
+from ..bvh import read_bvh
+from ..errors import InputError
+from ..motion import Motion, resample_motion
+from ..retarget import retarget
+from .dataset import FPS
+from .infer import Estimator
+from .inputs import from_motion
+from .metrics import motion_metrics
+
+
+def clip_motion(bvh: str | os.PathLike) -> Motion:
+    """A BVH clip on the SMPL-like skeleton at F_est's frame rate."""
+    return resample_motion(retarget(read_bvh(bvh)), FPS)
+
+
+def evaluate_motion(estimator: Estimator, motion: Motion) -> dict:
+    """Metrics of F_est on a motion's ideal sensors (ground-truth head), over every frame."""
+    start = time.perf_counter()
+    estimate = estimator.estimate(from_motion(motion))
+    seconds = time.perf_counter() - start
+    predicted = estimate.motion(motion.skeleton, motion.fps).joint_positions()
+    return {**motion_metrics(predicted, motion.joint_positions(), motion.fps), "seconds": {"estimate": round(seconds, 4)}}
+
+
+def evaluate_bvh(bvh: str | os.PathLike, head: str = "gt", weights: str | os.PathLike | None = None) -> dict:
+    """``eval-bvh``: synthesise the clip's sensors, estimate its motion, score it against the clip."""
+    if head != "gt":
+        raise InputError(bvh, "--head slam needs a rendered take and its camera track",
+                         "Use --head gt here; for SLAM heads run: synth --bvh FILE --out TAKE, run TAKE, eval TAKE")
+    estimator = Estimator(weights)
+    return {"bvh": str(bvh), "head": head, "weights": estimator.path, **evaluate_motion(estimator, clip_motion(bvh))}

@@ -1,0 +1,141 @@
+"""F_est over a whole take: overlapping windows, blended so no window boundary shows.
+
+Windows of 40 frames start every ``window / overlap`` frames; each frame is a weighted mean of
+the ``overlap`` windows that cover it, with weights sin^2(pi (k + 1/2) / W) of its position k
+in each window. Those weights fall to almost zero at a window's ends and sum to the same
+constant for every frame, so a frame's result moves smoothly from one window to the next
+instead of jumping where one window stops. Frames before the first and after the last are
+the end frames held, so a take of any length, even shorter than a window, is covered.
+Windows are independent, so they run as one batch; a growing stream can be processed the same
+way, a frame being final once the last window covering it has all its frames.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from .. import rotations as rot
+from .. import rotations_torch as rt
+from ..errors import InputError
+from ..motion import Motion
+from ..skeleton import SMPL_JOINTS, SMPL_PARENTS, Skeleton
+from .checkpoint import DEFAULT_WEIGHTS, load_checkpoint
+from .dataset import FPS
+from .features import BODY_JOINTS, decode_world, input_features
+from .inputs import SensorInputs
+
+DEFAULT_OVERLAP = 2
+BATCH_WINDOWS = 256
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """F_est's result per frame, in the world frame."""
+
+    root: np.ndarray  # (T, 3)
+    rotations: np.ndarray  # (T, 22, 3, 3) local rotations, the root's in the world
+    contact_prob: np.ndarray  # (T, 2) left, right foot
+
+    def motion(self, skeleton: Skeleton, fps: float) -> Motion:
+        """As a ``Motion`` on ``skeleton``; joints F_est does not predict (the hands) keep their rest pose."""
+        frames = len(self.root)
+        quats = np.zeros((frames, skeleton.num_joints, 4))
+        quats[..., 3] = 1.0
+        quats[:, :BODY_JOINTS] = rot.matrix_to_quat(self.rotations)
+        return Motion(skeleton, fps, self.root, rot.quat_continuous(quats))
+
+
+def window_weights(window: int) -> np.ndarray:
+    return np.sin(np.pi * (np.arange(window) + 0.5) / window) ** 2
+
+
+def window_starts(frames: int, window: int, overlap: int) -> np.ndarray:
+    """Starts of every window covering some frame of ``0..frames-1``, each frame by ``overlap`` windows."""
+    stride = window // overlap
+    return np.arange(-(window - stride), frames, stride)
+
+
+class Estimator:
+    """A loaded F_est checkpoint, ready to estimate whole takes."""
+
+    def __init__(self, weights: str | os.PathLike | None = None, overlap: int = DEFAULT_OVERLAP) -> None:
+        self.path = str(weights or DEFAULT_WEIGHTS)
+        self.model, self.info = load_checkpoint(self.path)
+        self.window = self.model.cfg.window
+        if self.window % overlap or overlap < 2:
+            raise ValueError(f"overlap must divide the window ({self.window}) and be at least 2")
+        self.overlap = overlap
+
+    def performer(self, standing_head_z: np.ndarray) -> tuple[Skeleton, float]:
+        """The body F_est learned, scaled to a performer's standing head heights (any number of
+        frames; their median counts), and its toe joints' height above the floor when standing."""
+        head, toes = self.model.body_standing_heights.double().tolist()
+        scale = float(np.median(standing_head_z)) / head
+        offsets = self.model.body_offsets.double().numpy() * scale
+        return Skeleton(SMPL_JOINTS, SMPL_PARENTS, offsets), toes * scale
+
+    @torch.no_grad()
+    def estimate(self, inputs: SensorInputs, floor: np.ndarray | None = None) -> Estimate:
+        """The motion of a whole sequence; ``floor`` (T,) is the floor height at each frame (default 0)."""
+        if abs(inputs.fps - FPS) > 0.02 * FPS:
+            raise InputError(None, f"the sensors run at {inputs.fps:.2f} frames a second; F_est was trained at {FPS:.0f}",
+                             "Export the video at 30 fps (or 29.97) and run the pipeline again")
+        frames, window = inputs.num_frames, self.window
+        floor = np.zeros(frames) if floor is None else np.asarray(floor, dtype=np.float64)
+        starts = window_starts(frames, window, self.overlap)
+        index = np.clip(starts[:, None] + np.arange(window), 0, frames - 1)
+        head_pos = inputs.head_pos - np.stack([np.zeros(frames), np.zeros(frames), floor], axis=-1)
+        weights = torch.from_numpy(window_weights(window)).float()
+        root = torch.zeros(frames, 3)
+        sixd = torch.zeros(frames, BODY_JOINTS, 6)
+        logits = torch.zeros(frames, 2)
+        total = torch.zeros(frames)
+        arrays = [torch.from_numpy(np.asarray(a, dtype=np.float32)) for a in (head_pos, inputs.head_rot, inputs.wrist_rot, inputs.wrist_acc)]
+        for chunk in np.array_split(np.arange(len(starts)), max(1, int(np.ceil(len(starts) / BATCH_WINDOWS)))):
+            idx = torch.from_numpy(index[chunk])
+            hp, hr, wr, wa = (a[idx] for a in arrays)
+            features, frame = input_features(hp, hr, wr, wa, dual=self.model.cfg.dual)
+            out = self.model(features)
+            w_root, w_rot = decode_world(frame, hp, out["root"], rt.sixd_to_matrix(out["rot6d"]))
+            # Only frames inside the sequence count; the held frames before and after do not.
+            frame_of = starts[chunk][:, None] + np.arange(window)
+            inside = torch.from_numpy((frame_of >= 0) & (frame_of < frames))
+            targets = torch.from_numpy(frame_of)[inside]
+            w = weights.expand(len(chunk), window)[inside]
+            root.index_add_(0, targets, w[:, None] * w_root[inside])
+            sixd.index_add_(0, targets, w[:, None, None] * rt.matrix_to_6d(w_rot)[inside])
+            logits.index_add_(0, targets, w[:, None] * out["contact_logits"][inside])
+            total.index_add_(0, targets, w)
+        root = (root / total[:, None]).double().numpy()
+        root[:, 2] += floor
+        rotations = rt.sixd_to_matrix(sixd / total[:, None, None]).double().numpy()
+        contact = torch.sigmoid(logits / total[:, None]).double().numpy()
+        return Estimate(root, rotations, contact)
+
+
+def measure_speed(motion: Motion, repeat: int, threads: int = 2, weights: str | os.PathLike | None = None) -> dict:
+    """Frames a second of ``Estimator.estimate`` over the whole motion, median of ``repeat`` runs."""
+    import time
+
+    from .inputs import from_motion
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        estimator = Estimator(weights)
+        inputs = from_motion(motion)
+        estimator.estimate(inputs.slice(0, 200))  # warm-up: first calls allocate
+        seconds = []
+        for _ in range(max(1, repeat)):
+            start = time.perf_counter()
+            estimator.estimate(inputs)
+            seconds.append(time.perf_counter() - start)
+    finally:
+        torch.set_num_threads(previous)
+    median = float(np.median(seconds))
+    return {"frames": inputs.num_frames, "threads": threads, "overlap": estimator.overlap,
+            "seconds_median": round(median, 4), "frames_per_s": round(inputs.num_frames / median, 1)}

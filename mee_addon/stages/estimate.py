@@ -1,0 +1,81 @@
+"""``estimate``: F_est on a take's calibrated sensors, with the floor level update.
+
+Reads ``calibrated.npz`` (the calibration stage: wrist rotations and accelerations, head
+poses, on the video's frames) and, when camera tracking has run, ``points.ply`` with the
+SLAM-to-world transform in ``calibration.json``. F_est runs once on a flat floor; the floor
+update (supplement 4.2) then follows the feet it found, and if the floor moved anywhere F_est
+runs again with heights measured from that floor. Writes ``motion_est.npz`` (the motion on the
+body F_est learned, scaled to the performer's standing head height) and ``contacts_est.npz`` (foot
+contact probabilities and the floor height per frame).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import atomic
+from ..calibration.camera_alignment import Similarity
+from ..estimation.floor import update_floor
+from ..estimation.inputs import read_calibrated
+from ..motion_io import save_motion
+from ..progress import Report
+from ..skeleton import SMPL_JOINTS
+from ..tracking.ply import read_ply
+from .record import record_stage
+
+TOES = [SMPL_JOINTS.index("left_foot"), SMPL_JOINTS.index("right_foot")]
+
+
+def world_points(folder: Path) -> np.ndarray | None:
+    """The SLAM point cloud in the world frame, when tracking and camera alignment both ran.
+
+    Points come in the coordinates of the trajectory segment that mapped them; only the
+    largest segment's are kept, the one the camera alignment is most likely to have fitted.
+    """
+    ply, calibration = folder / "points.ply", folder / "calibration.json"
+    if not (ply.exists() and calibration.exists()):
+        return None
+    fit = json.loads(calibration.read_text()).get("camera", {}).get("world_from_slam")
+    vertices = read_ply(ply)
+    if fit is None or not len(vertices):
+        return None
+    main = np.bincount(vertices["segment"] - vertices["segment"].min()).argmax() + vertices["segment"].min()
+    chosen = vertices[vertices["segment"] == main]
+    xyz = np.stack([chosen["x"], chosen["y"], chosen["z"]], axis=-1).astype(np.float64)
+    return Similarity(float(fit["scale"]), np.array(fit["R"]), np.array(fit["t"])).points(xyz)
+
+
+def run(take_dir: Path, report: Report) -> dict:
+    start = time.perf_counter()
+    folder = Path(take_dir)
+    report(0.0, "reading the calibrated sensors")
+    inputs, times, performance_start = read_calibrated(folder / "calibrated.npz")
+    from ..estimation.infer import Estimator  # torch: imported only when the stage runs
+
+    estimator = Estimator()
+    # The performer stands during the protocol, before the performance.
+    skeleton, toe_height = estimator.performer(inputs.head_pos[: max(performance_start, 1), 2])
+    report(0.2, "estimating the motion")
+    estimate = estimator.estimate(inputs)
+    points = world_points(folder)
+    sole = estimate.motion(skeleton, inputs.fps).joint_positions()[:, TOES] - [0.0, 0.0, toe_height]
+    # The floor follows the feet during the performance; the protocol happens at the board, on the floor.
+    floor = np.zeros(inputs.num_frames)
+    floor[performance_start:] = update_floor(sole[performance_start:], estimate.contact_prob[performance_start:], points)
+    if np.any(floor != 0.0):
+        report(0.6, "estimating again on the updated floor")
+        estimate = estimator.estimate(inputs, floor)
+    motion = estimate.motion(skeleton, inputs.fps)
+    save_motion(folder / "motion_est.npz", motion)
+    atomic.write_npz(folder / "contacts_est.npz", time_s=times, contact_prob=estimate.contact_prob, floor_m=floor)
+    summary = {"frames": motion.num_frames, "performer_height_m": round(skeleton.stature(), 3),
+               "floor_updates": int(np.count_nonzero(np.diff(floor))),
+               "point_cloud": points is not None, "weights": Path(estimator.path).name}
+    record_stage(folder, "estimate", inputs=["calibrated.npz", "calibration.json", "points.ply"],
+                 outputs=["motion_est.npz", "contacts_est.npz"], seconds=time.perf_counter() - start, **summary)
+    report(1.0, "estimated")
+    return summary

@@ -1,0 +1,76 @@
+"""``bench --only slam``: our tracker against a plain pycolmap run on the same short clip.
+
+The plain run is what a user would do first: SIFT on every frame with pycolmap's defaults,
+sequential matching with its default overlap, incremental mapping. Both run in the same
+process on the same frames with the same threads, so the ratio holds on a busy machine.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pycolmap
+
+from ..capture.video import iter_frames
+from .accuracy import slam_metrics
+from .demo_clip import render_demo_clip
+from .solve import SolveOptions, solve_video
+
+CLIP_S = 5.0
+
+
+def _plain_pycolmap(video: Path, work: Path, threads: int) -> tuple[float, int]:
+    """Seconds and registered frames of the plain pipeline, frame export included."""
+    import cv2
+
+    start = time.perf_counter()
+    images = work / "frames"
+    images.mkdir()
+    for index, _, image in iter_frames(video):
+        cv2.imwrite(str(images / f"{index:06d}.png"), image, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+    database = work / "plain.db"
+    extraction = pycolmap.FeatureExtractionOptions()
+    extraction.num_threads = threads
+    pycolmap.extract_features(database, images, camera_mode=pycolmap.CameraMode.SINGLE,
+                              extraction_options=extraction, device=pycolmap.Device.cpu)
+    matching = pycolmap.FeatureMatchingOptions()
+    matching.num_threads = threads
+    pycolmap.match_sequential(database, matching_options=matching, device=pycolmap.Device.cpu)
+    mapping = pycolmap.IncrementalPipelineOptions()
+    mapping.num_threads = threads
+    models = pycolmap.incremental_mapping(database, images, work / "plain", options=mapping)
+    registered = max((m.num_reg_images() for m in models.values()), default=0)
+    return time.perf_counter() - start, registered
+
+
+def compare_with_plain_pycolmap(repeat: int, threads: int | None = None) -> dict:
+    threads = threads or os.cpu_count() or 1
+    pycolmap.logging.minloglevel = pycolmap.logging.FATAL
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        truth = render_demo_clip(work / "clip.mp4", CLIP_S, seed=1)
+        frames = len(truth.R_wc)
+        ours, summary = [], {}
+        for _ in range(max(1, min(repeat, 3))):
+            start = time.perf_counter()
+            summary = solve_video(work / "clip.mp4", work, options=SolveOptions(threads=threads))
+            ours.append(time.perf_counter() - start)
+        with np.load(work / "camera.npz") as data:
+            metrics = slam_metrics(dict(data), truth.R_wc, truth.p_wc, 0)
+        plain_s, plain_registered = _plain_pycolmap(work / "clip.mp4", work, threads)
+    wall = statistics.median(ours)
+    return {
+        "clip_s": CLIP_S, "frames": frames, "size": list(summary["working_size"]), "threads": threads,
+        "ours_s": round(wall, 2), "ours_fps": round(frames / wall, 1), "ours_keyframes": summary["keyframes"],
+        "ours_registered_fraction": summary["registered_fraction"],
+        "ours_rot_err_deg": round(metrics.get("slam_rot_err_deg", float("nan")), 3),
+        "ours_pos_err_cm": round(metrics.get("slam_pos_err_cm", float("nan")), 3),
+        "ours_pass_seconds": summary["pass_seconds"], "ours_runs": len(ours),
+        "plain_pycolmap_s": round(plain_s, 2), "plain_pycolmap_fps": round(frames / plain_s, 2),
+        "plain_registered_fraction": round(plain_registered / frames, 3), "speedup": round(plain_s / wall, 1),
+    }

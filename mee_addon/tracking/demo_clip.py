@@ -1,0 +1,44 @@
+"""A short head-camera clip with known poses: the bundled walk, seen from the head, in a synthetic room.
+
+The benchmark and the tests need a few seconds of realistic head motion without the minute
+of calibration protocol that a full ``synth`` take opens with; this renders just that.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..bench import looped_demo_motion
+from ..synth import protocol as proto
+from ..synth.head_camera import camera_path
+from ..synth.render import intrinsics, render_video
+from ..synth.rig import HFOV_DEG, IMAGE_SIZE
+from ..synth.room import Room
+from ..synth.session import fit_in_room
+
+
+@dataclass(frozen=True)
+class DemoClip:
+    R_wc: np.ndarray  # (N, 3, 3) true camera-to-world rotations
+    p_wc: np.ndarray  # (N, 3) true camera centres
+    K: np.ndarray
+
+
+def render_demo_clip(out: str | os.PathLike, seconds: float, seed: int = 0, textured: bool = True,
+                     skip_s: float = 0.0) -> DemoClip:
+    """Render ``seconds`` of the walk (from ``skip_s`` into it) to the MP4 ``out``."""
+    motion = proto.place_clip(looped_demo_motion(skip_s + seconds))
+    session, room = fit_in_room(proto.Session(motion, 0), seed, "bundled walk")
+    if not textured:
+        room = Room.generate(seed, textured=False, size=tuple(room.size))
+    first = int(round(skip_s * motion.fps))
+    pos, rots = session.motion.global_transforms()
+    head = motion.skeleton.index("head")
+    times = proto.PERFORMANCE_START_S + np.arange(motion.num_frames) / motion.fps  # camera on the head
+    camera = camera_path(pos[first:, head], rots[first:, head], times[first:], np.zeros(3))
+    K = intrinsics(IMAGE_SIZE, HFOV_DEG)
+    render_video(room, K, camera.R_wc, camera.p_wc, IMAGE_SIZE, out, fps=motion.fps)
+    return DemoClip(camera.R_wc, camera.p_wc, K)

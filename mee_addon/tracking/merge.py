@@ -1,0 +1,62 @@
+"""Partial models that share keyframes, brought into one set of coordinates.
+
+COLMAP starts a new model where it cannot extend the current one, and lets models share a
+few images. Where two share enough keyframes, the shared cameras say exactly how one model
+sits in the other (rotation from their orientations, scale and offset from their centres),
+so the trajectory continues in one frame instead of breaking into segments; models that
+share nothing stay segments of their own and are reported as such.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pycolmap
+
+from .. import rotations as rot
+
+#: Shared keyframes needed to trust the similarity between two models.
+MIN_SHARED = 3
+
+
+def _poses(model: pycolmap.Reconstruction) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """(R_wc, centre) of every registered keyframe, by name."""
+    out = {}
+    for image in model.images.values():
+        if image.has_pose:
+            out[image.name] = (image.cam_from_world().rotation.matrix().T, np.asarray(image.projection_center()).ravel())
+    return out
+
+
+def similarity(src: dict[str, tuple[np.ndarray, np.ndarray]],
+               dst: dict[str, tuple[np.ndarray, np.ndarray]]) -> pycolmap.Sim3d | None:
+    """dst_from_src over their shared keyframes, or None with fewer than MIN_SHARED or no spread."""
+    shared = sorted(set(src) & set(dst))
+    if len(shared) < MIN_SHARED:
+        return None
+    # The rotation from the cameras' orientations: well posed even for centres on a line.
+    R = rot.kabsch(np.concatenate([src[n][0].T for n in shared]), np.concatenate([dst[n][0].T for n in shared]))
+    a = np.array([src[n][1] for n in shared])
+    b = np.array([dst[n][1] for n in shared])
+    spread = np.linalg.norm(a - a.mean(0), axis=1).sum()
+    if spread < 1e-9:
+        return None
+    scale = np.linalg.norm(b - b.mean(0), axis=1).sum() / spread
+    return pycolmap.Sim3d(scale, pycolmap.Rotation3d(R), b.mean(0) - scale * R @ a.mean(0))
+
+
+def merge_overlapping(models: list[pycolmap.Reconstruction]) -> list[int]:
+    """The segment of each model (models largest first). A model sharing keyframes with an
+    earlier segment is transformed in place into its coordinates and joins it."""
+    poses = [_poses(model) for model in models]
+    segment = list(range(len(models)))
+    for k in range(1, len(models)):
+        for base in range(k):
+            if segment[base] != base:
+                continue
+            sim = similarity(poses[k], poses[base])
+            if sim is not None:
+                models[k].transform(sim)
+                poses[k] = _poses(models[k])
+                segment[k] = base
+                break
+    return segment

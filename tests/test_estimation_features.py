@@ -1,0 +1,138 @@
+"""F_est's data: the validation split rule, synthetic IMU, contact labels, input features, metrics."""
+
+import math
+
+import numpy as np
+import torch
+from conftest import DEMO_BVH
+
+from mee_addon import rotations as rot
+from mee_addon import rotations_torch
+from mee_addon.bvh import read_bvh
+from mee_addon.estimation import dataset, features
+from mee_addon.estimation.inputs import from_motion
+from mee_addon.estimation.metrics import motion_metrics
+from mee_addon.motion import Motion
+from mee_addon.retarget import retarget
+
+
+def test_validation_split_is_by_style_and_take_number():
+    assert dataset.is_validation("bandai-namco-1/dataset-1_walk_happy_002.bvh")
+    assert not dataset.is_validation("dataset-1_walk_normal_002.bvh")
+    assert dataset.is_validation("dataset-2_run_elderly_015.bvh")
+    assert not dataset.is_validation("dataset-2_run_elderly_014.bvh")
+    assert not dataset.is_validation("dataset-2_walk-turn-left_youthful_001.bvh")
+
+
+def test_wrist_acceleration_of_a_constant_acceleration_is_exact():
+    t = np.arange(60) / 30.0
+    positions = np.zeros((60, 24, 3))
+    positions[:, dataset.WRISTS[0], 2] = 0.5 * 3.0 * t**2  # 3 m/s^2 up
+    positions[:, dataset.WRISTS[1], 0] = -0.5 * 1.5 * t**2
+    acc = dataset.wrist_acceleration(positions, 30.0)
+    assert np.allclose(acc[:, 0], [0.0, 0.0, 3.0]) and np.allclose(acc[:, 1], [-1.5, 0.0, 0.0])
+
+
+def test_contact_labels_follow_height_and_speed():
+    frames = 60
+    positions = np.zeros((frames, 24, 3))
+    positions[..., 2] = 0.05
+    left, right = dataset.FEET
+    # The left foot swings up and forward in frames 20..39; the right slides fast at floor level.
+    lift = np.sin(np.linspace(0, np.pi, 20))
+    for j in left:
+        positions[20:40, j, 2] += 0.2 * lift
+        positions[20:40, j, 0] += np.linspace(0, 0.6, 20)
+        positions[40:, j, 0] += 0.6
+    for j in right:
+        positions[:, j, 0] = np.arange(frames) * 0.05  # 1.5 m/s
+    labels = dataset.contact_labels(positions, 30.0)
+    assert labels[:18, 0].all() and not labels[24:36, 0].any() and labels[42:, 0].all()
+    assert not labels[:, 1].any()
+
+
+def _turned(motion: Motion, yaw: float, shift) -> Motion:
+    turn = rot.axis_rotation_matrix("Z", yaw)
+    quats = motion.local_rotations.copy()
+    quats[:, 0] = rot.quat_multiply(rot.matrix_to_quat(turn), quats[:, 0])
+    return Motion(motion.skeleton, motion.fps, motion.root_translation @ turn.T + shift, quats)
+
+
+def _features(motion: Motion, dual: bool):
+    s = from_motion(motion)
+    window = slice(10, 50)
+    tensors = [torch.from_numpy(a[window][None]).float() for a in (s.head_pos, s.head_rot, s.wrist_rot, s.wrist_acc)]
+    return features.input_features(*tensors, dual=dual)
+
+
+def test_heading_normalised_features_do_not_change_with_yaw_and_place():
+    motion = retarget(read_bvh(DEMO_BVH))
+    base, _ = _features(motion, dual=True)
+    moved, frame = _features(_turned(motion, 2.0, [3.0, -1.5, 0.0]), dual=True)
+    n = features.FEATURES_PER_REP
+    assert base.shape == (1, 40, 2 * n)
+    assert torch.allclose(base[..., :n], moved[..., :n], atol=1e-4)
+    # The global half keeps the world's axes, so it sees the turn: that is its purpose.
+    assert (base[..., n:] - moved[..., n:]).abs().max() > 0.5
+    # Heights stay heights above the floor in both.
+    assert torch.allclose(base[..., 0], moved[..., 0], atol=1e-5)
+    assert torch.allclose(frame.origin[:, 2], torch.zeros(1))
+
+
+def test_heading_of_a_head_looking_down_is_still_its_yaw():
+    yaw, pitch = 0.7, math.radians(85.0)
+    head = rot.axis_rotation_matrix("Z", yaw) @ rot.axis_rotation_matrix("X", -pitch)
+    heading = features.heading_matrix(torch.from_numpy(head)[None]).numpy()[0]
+    assert np.allclose(heading, rot.axis_rotation_matrix("Z", yaw), atol=1e-6)
+
+
+def test_targets_decode_back_to_the_world():
+    torch.manual_seed(0)
+    b, w = 2, 40
+    head_pos = torch.randn(b, w, 3)
+    head_rot = features.heading_matrix(torch.linalg.qr(torch.randn(b, w, 3, 3))[0])
+    frame = features.reference_frame(head_pos, head_rot)
+    positions = torch.randn(b, w, 22, 3)
+    local = torch.linalg.qr(torch.randn(b, w, 22, 3, 3))[0]
+    local = local * torch.linalg.det(local)[..., None, None]  # proper rotations
+    targets = features.targets_from_truth(frame, head_pos, positions, local, torch.zeros(b, w, 2))
+    root, rotations = features.decode_world(frame, head_pos, targets.root, targets.rotations)
+    assert torch.allclose(root, positions[..., 0, :], atol=1e-5)
+    assert torch.allclose(rotations, local, atol=1e-5)
+
+
+def test_metrics_of_an_offset_pose():
+    truth = np.random.default_rng(0).normal(size=(30, 24, 3))
+    shifted = truth + [0.0, 0.01, 0.0]
+    m = motion_metrics(shifted, truth, 30.0)
+    assert np.isclose(m["mpjpe_cm"], 1.0) and np.isclose(m["root_pe_cm"], 1.0)
+    assert np.isclose(m["rmpjpe_cm"], 0.0, atol=1e-9) and np.isclose(m["mpjve_cms"], 0.0, atol=1e-9)
+    assert m["frames"] == 30 and np.isclose(m["jitter"], m["jitter_gt"])
+    bent = truth.copy()
+    bent[:, 5] += [0.0, 0.0, 0.22]  # one joint of 22 off by 22 cm
+    assert np.isclose(motion_metrics(bent, truth, 30.0)["rmpjpe_cm"], 1.0)
+
+
+def _demo_set() -> dataset.MotionSet:
+    motion = retarget(read_bvh(DEMO_BVH))
+    arrays = dataset.clip_arrays(motion)
+    return dataset.MotionSet(["demo"], np.array([0, motion.num_frames]), motion.skeleton.offsets[None].astype(np.float32),
+                             arrays["root"], arrays["quats"], arrays["wrist_acc"], arrays["contacts"])
+
+
+def test_training_targets_rebuild_the_augmented_pose():
+    from mee_addon.estimation.model import ModelConfig
+    from mee_addon.estimation.train import WindowSource, predicted_positions, simulate
+
+    source = WindowSource(_demo_set(), 40)
+    batch = source.gather(source.starts[::7])
+    gen = torch.Generator().manual_seed(3)
+    feats, targets, truth, offsets = simulate(batch, ModelConfig(), gen)
+    assert feats.shape == (len(batch["pos"]), 40, 62) and torch.isfinite(feats).all()
+    # The targets, fed back as if the network had output them, give the true joint positions
+    # of the turned and rescaled performer through forward kinematics on its scaled bones.
+    rebuilt = predicted_positions({"rot6d": rotations_torch.matrix_to_6d(targets.rotations), "root": targets.root}, offsets)
+    assert torch.allclose(rebuilt, truth, atol=1e-4)
+    scale = offsets[:, 4].norm(dim=-1) / batch["offsets"][:, 4].norm(dim=-1)
+    assert ((scale > 0.849) & (scale < 1.251)).all() and scale.std() > 0.01
+    assert not torch.allclose(feats, simulate(batch, ModelConfig(), None)[0], atol=1e-2)

@@ -1,0 +1,140 @@
+"""F_est with the shipped weights: accuracy on a real validation clip, seamless windows,
+streams, and the pipeline stage on a take's calibrated sensors."""
+
+import tarfile
+
+import numpy as np
+import pytest
+
+from mee_addon.bench import looped_demo_motion
+from mee_addon.bvh import read_bvh
+from mee_addon.errors import InputError
+from mee_addon.estimation import dataset
+from mee_addon.estimation.evaluate import evaluate_motion
+from mee_addon.estimation.infer import Estimator, window_starts, window_weights
+from mee_addon.estimation.inputs import from_motion
+from mee_addon.evaluation import evaluate_take
+from mee_addon.motion import Motion, resample_motion
+from mee_addon.motion_io import load_motion
+from mee_addon.progress import silent
+from mee_addon.retarget import retarget
+from mee_addon.stages import STAGES
+
+#: Validation clips, never seen in training, and the bounds each must meet: a walk of dataset 2
+#: (the bulk of the split) and a walk in dataset 1's "happy" style, a style training never saw.
+#: Bounds are about 1.4x what the shipped weights reach, so a real regression fails.
+BOUNDS = {
+    "dataset-2_walk-turn-left_active_005.bvh": {"mpjpe_cm": 4.0, "rmpjpe_cm": 4.0, "root_pe_cm": 2.5, "mpjve_cms": 38.0, "contacts": 0.85},
+    "dataset-1_walk_happy_002.bvh": {"mpjpe_cm": 7.5, "rmpjpe_cm": 7.0, "root_pe_cm": 4.0, "mpjve_cms": 65.0, "contacts": 0.8},
+}
+
+
+@pytest.fixture(scope="module")
+def estimator():
+    return Estimator()
+
+
+@pytest.fixture(scope="module")
+def validation_motions() -> dict[str, Motion]:
+    """The clips of ``BOUNDS``, read in one pass over the archive."""
+    found = {}
+    with tarfile.open(dataset.DEFAULT_ARCHIVE) as archive:
+        for member in archive:
+            name = member.name.rsplit("/", 1)[-1]
+            if name in BOUNDS:
+                assert dataset.is_validation(member.name)
+                text = archive.extractfile(member).read().decode()
+                found[name] = resample_motion(retarget(read_bvh(member.name, text)), dataset.FPS)
+            if len(found) == len(BOUNDS):
+                return found
+    raise AssertionError(f"the archive lacks {sorted(set(BOUNDS) - set(found))}")
+
+
+@pytest.fixture(scope="module")
+def validation_motion(validation_motions) -> Motion:
+    return validation_motions["dataset-1_walk_happy_002.bvh"]
+
+
+@pytest.mark.parametrize("clip", sorted(BOUNDS))
+def test_validation_clips_are_estimated_within_bounds(estimator, validation_motions, clip):
+    motion, bounds = validation_motions[clip], BOUNDS[clip]
+    metrics = evaluate_motion(estimator, motion)
+    assert metrics["frames"] == motion.num_frames
+    for key in ("mpjpe_cm", "rmpjpe_cm", "root_pe_cm", "mpjve_cms"):
+        assert metrics[key] < bounds[key], key
+    contacts = estimator.estimate(from_motion(motion)).contact_prob > 0.5
+    truth = dataset.contact_labels(motion.joint_positions(), motion.fps)
+    assert (contacts == truth).mean() > bounds["contacts"]
+
+
+@pytest.mark.parametrize("overlap", [2, 4])
+def test_window_weights_sum_to_the_same_everywhere(overlap):
+    window, frames = 40, 137
+    total = np.zeros(frames)
+    for start in window_starts(frames, window, overlap):
+        for k, w in enumerate(window_weights(window)):
+            if 0 <= start + k < frames:
+                total[start + k] += w
+    assert np.allclose(total, overlap / 2)
+    assert window_weights(window).min() < 0.002  # a window hands over with almost no weight left
+
+
+def _second_difference(positions: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(positions[2:] - 2 * positions[1:-1] + positions[:-2], axis=-1).mean(axis=-1)
+
+
+def test_no_seam_where_windows_meet(estimator):
+    motion = looped_demo_motion(30.0)
+    predicted = estimator.estimate(from_motion(motion)).motion(motion.skeleton, motion.fps).joint_positions()
+    accel = _second_difference(predicted)  # accel[i] is at frame i + 1
+    stride = estimator.window // estimator.overlap
+    frame = np.arange(1, len(predicted) - 1)
+    boundary = frame % stride == 0  # a window starts here and the one before ended a frame earlier
+    assert accel[boundary].mean() < 1.3 * accel[~boundary].mean()
+    assert accel.mean() < 2.0 * _second_difference(motion.joint_positions()).mean()
+
+
+def test_a_growing_stream_gives_the_same_frames(estimator):
+    inputs = from_motion(looped_demo_motion(20.0))
+    full = estimator.estimate(inputs)
+    part = estimator.estimate(inputs.slice(0, 300))
+    final = 300 - estimator.window  # every window covering these frames was complete at frame 300
+    assert np.allclose(part.root[:final], full.root[:final], atol=1e-4)
+    assert np.allclose(part.rotations[:final], full.rotations[:final], atol=1e-4)
+
+
+def _take_from_motion(folder, motion: Motion, still_frames: int = 30) -> None:
+    """A take as the calibration stage leaves it, built from the motion's ground truth: the
+    first pose held for ``still_frames`` (the protocol's standing still), then the motion."""
+    index = np.concatenate([np.zeros(still_frames, int), np.arange(motion.num_frames)])
+    held = Motion(motion.skeleton, motion.fps, motion.root_translation[index], motion.local_rotations[index])
+    s = from_motion(held)
+    folder.mkdir()
+    np.savez(folder / "calibrated.npz", time_s=np.arange(held.num_frames) / held.fps, wrist_rot=s.wrist_rot,
+             wrist_acc=s.wrist_acc, head_rot=s.head_rot, head_pos=s.head_pos, performance_start=still_frames)
+    np.savez(folder / "gt.npz", joint_positions=held.joint_positions(), performance_start=still_frames, fps=held.fps)
+
+
+def test_stage_estimates_a_take_and_eval_scores_the_performance(tmp_path, validation_motion):
+    take = tmp_path / "take"
+    _take_from_motion(take, validation_motion)
+    summary = STAGES["estimate"](take, silent)
+    motion = load_motion(take / "motion_est.npz")
+    assert motion.num_frames == validation_motion.num_frames + 30
+    assert abs(summary["performer_height_m"] - validation_motion.skeleton.stature()) < 0.1
+    with np.load(take / "contacts_est.npz") as contacts:
+        assert contacts["contact_prob"].shape == (motion.num_frames, 2) and np.allclose(contacts["floor_m"], 0.0)
+    assert (take / "stage_estimate.json").exists()
+    metrics = evaluate_take(take)
+    assert metrics["frames"] == validation_motion.num_frames
+    assert metrics["mpjpe_cm"] < 8.0  # the clip's own bones replaced by the learned body at the performer's height
+
+
+def test_stage_without_head_poses_says_to_run_slam(tmp_path, validation_motion):
+    take = tmp_path / "take"
+    _take_from_motion(take, validation_motion.slice(0, 60))
+    with np.load(take / "calibrated.npz") as data:
+        kept = {k: data[k] for k in data if not k.startswith("head")}
+    np.savez(take / "calibrated.npz", **kept)
+    with pytest.raises(InputError, match="SLAM stage"):
+        STAGES["estimate"](take, silent)

@@ -1,0 +1,57 @@
+"""Partial models that share keyframes end up in one set of coordinates; disjoint ones do not."""
+
+from __future__ import annotations
+
+import numpy as np
+import pycolmap
+import pytest
+
+from mee_addon.tracking.colmap_map import Intrinsics, MapOptions, build_map
+from mee_addon.tracking.demo_clip import render_demo_clip
+from mee_addon.tracking.keyframes import select_keyframes
+from mee_addon.tracking.merge import merge_overlapping
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    work = tmp_path_factory.mktemp("merge")
+    render_demo_clip(work / "clip.mp4", 3.0, seed=2)
+    (work / "images").mkdir()
+    keys = select_keyframes(work / "clip.mp4", (640, 360), work / "images", 90)
+    models, _ = build_map(work / "images", keys.names, Intrinsics(320.0, 320.0, 320.0, 180.0, False), work,
+                          MapOptions(threads=1))
+    assert models and models[0].num_reg_images() >= 6
+    return models[0]
+
+
+def _keep(model: pycolmap.Reconstruction, names: set[str]) -> pycolmap.Reconstruction:
+    part = pycolmap.Reconstruction(model)
+    for image in list(part.images.values()):
+        if image.name not in names:
+            part.deregister_frame(image.frame_id)
+    return part
+
+
+def _centres(model: pycolmap.Reconstruction) -> dict[str, np.ndarray]:
+    return {i.name: np.asarray(i.projection_center()).ravel() for i in model.images.values() if i.has_pose}
+
+
+def test_overlapping_parts_are_merged_exactly(model):
+    names = sorted(i.name for i in model.images.values() if i.has_pose)
+    cut = len(names) // 2
+    first, second = _keep(model, set(names[:cut + 2])), _keep(model, set(names[cut - 2:]))
+    moved = pycolmap.Sim3d(2.5, pycolmap.Rotation3d(np.array([0.3, -0.2, 1.0])), np.array([1.0, -4.0, 0.5]))
+    second.transform(moved)
+    assert merge_overlapping([first, second]) == [0, 0]
+    truth = _centres(model)
+    for name, centre in _centres(second).items():
+        assert np.allclose(centre, truth[name], atol=1e-6)
+
+
+def test_parts_without_shared_keyframes_stay_segments(model):
+    names = sorted(i.name for i in model.images.values() if i.has_pose)
+    cut = len(names) // 2
+    first, second = _keep(model, set(names[:cut])), _keep(model, set(names[cut:]))
+    before = _centres(second)
+    assert merge_overlapping([first, second]) == [0, 1]
+    assert all(np.allclose(before[n], c) for n, c in _centres(second).items())
