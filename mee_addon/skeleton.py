@@ -104,9 +104,6 @@ class Skeleton:
     def scaled(self, factor: float) -> Skeleton:
         return Skeleton(self.names, self.parents, self.offsets * factor)
 
-    def with_stature(self, height_m: float) -> Skeleton:
-        return self.scaled(height_m / self.stature())
-
 
 def smpl_like_skeleton(height_m: float = DEFAULT_HEIGHT_M) -> Skeleton:
     """The SMPL-like body at ``height_m`` (sole to head top), feet on the floor (z = 0)."""
