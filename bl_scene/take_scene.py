@@ -115,9 +115,10 @@ def hold_untracked(R_wc: np.ndarray, p_wc: np.ndarray, tracked: np.ndarray) -> t
 
 def show_camera(folder: Path) -> None:
     """The solved head camera over its video, and the point cloud: in the world once calibrated,
-    in SLAM's own coordinates before."""
+    in SLAM's own coordinates before. The camera turns as the picture did (a stabilised video's
+    image, not the camera body), so the footage lines up with the scene behind it."""
     with np.load(folder / "camera.npz") as cam:
-        R_wc, p_wc, K = cam["R_wc"], cam["p_wc"], cam["K"]
+        R_wc, p_wc, K = cam["R_wc_image"] if "R_wc_image" in cam else cam["R_wc"], cam["p_wc"], cam["K"]
         tracked = cam["status"] > 0
         if "segment" in cam:  # only the coordinates the calibration aligned: the largest segment
             segment = cam["segment"]

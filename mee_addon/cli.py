@@ -44,11 +44,12 @@ def _inspect(args: argparse.Namespace) -> dict:
 def _synth(args: argparse.Namespace) -> dict:
     from .synth.session import synthesise
 
-    return synthesise(args.bvh, args.out, seed=args.seed, report=_reporter(args, "synth"))
+    return synthesise(args.bvh, args.out, seed=args.seed, report=_reporter(args, "synth"), stabilisation=args.stabilisation)
 
 
 def _run(args: argparse.Namespace) -> dict:
     from .stages import STAGES
+    from .stages.warnings import stage_warnings
 
     names = args.stage or list(STAGES)
     unknown = [n for n in names if n not in STAGES]
@@ -59,7 +60,12 @@ def _run(args: argparse.Namespace) -> dict:
         from .stages.calibrate import save_overrides
 
         save_overrides(take, args.segment, args.swap_watches)
-    return {name: STAGES[name](take, _reporter(args, name)) for name in STAGES if name in names}
+    results = {}
+    for name in (n for n in STAGES if n in names):
+        results[name] = STAGES[name](take, _reporter(args, name))
+        for warning in stage_warnings(take, name):
+            print(f"warning ({name}): {warning}", file=sys.stderr)
+    return results
 
 
 def _eval(args: argparse.Namespace) -> dict:
@@ -120,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bvh", required=True, help="the clip the performer performs after the calibration protocol")
     p.add_argument("--out", required=True, help="the take folder to write (replaced if it is a take)")
     p.add_argument("--seed", type=int, default=0, help="random seed: room, mounting, clocks, noise (default 0)")
+    p.add_argument("--stabilisation", default="off",
+                   help="electronic stabilisation of the head video: off (default); hypersmooth (with the IORI, CORI "
+                   "and GRAV telemetry a GoPro writes); unrecorded (stabilised, but no IORI, as in a re-encoded file)")
     p.set_defaults(run=_synth)
 
     p = sub.add_parser("run", help="run the pipeline on a take folder: every stage, or those named")

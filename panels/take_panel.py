@@ -7,6 +7,7 @@ import bpy
 
 from ..mee_addon.stages import STAGES
 from ..mee_addon.stages.record import read_stage
+from ..mee_addon.stages.warnings import stage_warnings
 from ..operators import jobs
 from ..operators.import_take import TAKE_PROP
 from .sidebar import MEESidebar
@@ -45,6 +46,16 @@ def _draw_stages(layout, folder: Path, busy: bool) -> None:
         op.stage = stage
         if record:
             row.label(text=f"{record['seconds']:.1f} s")
+        if record and stage == "slam":
+            _draw_stabilisation(layout, folder, record.get("stabilisation", {}))
+
+
+def _draw_stabilisation(layout, folder: Path, stabilisation: dict) -> None:
+    if stabilisation.get("corrected"):
+        layout.label(text=f"Stabilisation undone with the camera's IORI (up to {stabilisation['iori_max_deg']:.1f}°)",
+                     icon="CON_ROTLIKE")
+    for warning in stage_warnings(folder, "slam"):
+        layout.label(text=warning, icon="ERROR")
 
 
 def _draw_calibration(layout, folder: Path) -> None:
@@ -52,6 +63,9 @@ def _draw_calibration(layout, folder: Path) -> None:
     layout.label(text="Calibration", icon="ORIENTATION_GIMBAL")
     for finding in calibration.get("findings", []):
         layout.label(text=finding["message"], icon="ERROR" if finding["severity"] == "error" else "INFO")
+    vertical = calibration.get("camera", {}).get("vertical_vs_grav")
+    if vertical:
+        layout.label(text=f"Vertical vs the camera's gravity sensor: {vertical['median_deg']:.1f}°", icon="EMPTY_SINGLE_ARROW")
     col = layout.column(align=True)
     for name, seg in calibration.get("segments", {}).items():
         hand = "set by hand" if seg["source"] != "detected" else f"detected, {seg['confidence']:.0%}"

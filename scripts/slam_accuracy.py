@@ -1,6 +1,6 @@
 """The SLAM accuracy table: run the ``slam`` stage on synthetic takes and score it against truth.
 
-    .venv/bin/python scripts/slam_accuracy.py TAKE [TAKE ...] [--threads N]
+    PYTHONPATH=. .venv/bin/python scripts/slam_accuracy.py TAKE [TAKE ...] [--threads N]
 
 Takes come from ``scripts/slam_takes.py`` (protocol, then ~30 s of walking and turning).
 Errors are per frame after a Sim(3) fit of the camera centres (``mee_addon.tracking.accuracy``),
@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from mee_addon.evaluation import load_ground_truth
+from mee_addon.evaluation.table import markdown_table
 from mee_addon.stages import slam as slam_stage
 from mee_addon.tracking.accuracy import evaluate_slam
 
@@ -43,11 +44,7 @@ def main() -> None:
     for take in args.takes:
         rows.append(score(take))
         print(json.dumps(rows[-1]), flush=True)
-    print("| take | " + " | ".join(COLUMNS) + " |")
-    print("|---" * (len(COLUMNS) + 1) + "|")
-    for row in rows:
-        cells = [f"{row[c]:.3g}" if isinstance(row.get(c), float) else str(row.get(c)) for c in COLUMNS]
-        print(f"| {row['take']} | " + " | ".join(cells) + " |")
+    print(markdown_table(rows, ("take", *COLUMNS)))
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ than MOVING_DEG. Prints one JSON object.
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import tempfile
 from pathlib import Path
@@ -25,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from mee_addon.capture.stabilisation import signed_permutations
 from mee_addon.capture.video import read_telemetry
 from mee_addon.tracking.solve import SolveOptions, solve_video
 from mee_addon.tracking.trajectory import LOST, SOLVED
@@ -33,16 +33,6 @@ FIXTURE = Path(__file__).resolve().parents[1].parent / "shared" / "fixtures" / "
 OFFSETS_S = np.arange(-2.0, 2.0001, 0.01)
 #: Pairs whose solved rotation is larger than this are "moving": the ones that test a mapping.
 MOVING_DEG = 0.5
-
-
-def signed_permutations() -> list[np.ndarray]:
-    out = []
-    for perm in itertools.permutations(range(3)):
-        for signs in itertools.product((1.0, -1.0), repeat=3):
-            M = np.zeros((3, 3))
-            M[range(3), perm] = signs
-            out.append(M)
-    return out
 
 
 def gyro_orientation(t: np.ndarray, w: np.ndarray) -> Slerp:
@@ -104,10 +94,10 @@ def main() -> None:
         gyro_rot = relative(gyro_orientation(gyro.time_s, rates), t0 + offset, t1 + offset)
         return np.degrees((slam.inv() * gyro_rot).magnitude())
 
-    errors = {k: disagreement(M) for k, M in enumerate(signed_permutations())}
+    errors = {k: disagreement(M) for k, M in enumerate(signed_permutations(proper=False))}
     ranked = sorted(errors, key=lambda k: np.median(errors[k][moving]))
     best, runner_up = ranked[0], ranked[1]
-    identity = next(k for k, M in enumerate(signed_permutations()) if np.array_equal(M, np.eye(3)))
+    identity = next(k for k, M in enumerate(signed_permutations(proper=False)) if np.array_equal(M, np.eye(3)))
     result = {
         "video": str(args.video), "frames": int(len(camera["status"])),
         "registered_fraction": float(np.mean(camera["status"] != LOST)),
@@ -117,12 +107,12 @@ def main() -> None:
         "span_frames": args.span, "pairs": int(len(t0)), "moving_pairs": int(moving.sum()),
         "gyro_time_offset_s": round(offset, 3), "speed_correlation": round(float(correlation.max()), 3),
         "speed_correlation_at_zero_offset": round(float(correlation[np.argmin(np.abs(OFFSETS_S))]), 3),
-        "best_mapping_gyro_to_camera": signed_permutations()[best].astype(int).tolist(),
-        "best_bias_rad_s": np.round(bias(signed_permutations()[best]), 4).tolist(),
+        "best_mapping_gyro_to_camera": signed_permutations(proper=False)[best].astype(int).tolist(),
+        "best_bias_rad_s": np.round(bias(signed_permutations(proper=False)[best]), 4).tolist(),
         "best_moving_median_err_deg": float(np.median(errors[best][moving])),
         "best_moving_p90_err_deg": float(np.percentile(errors[best][moving], 90)),
         "best_all_median_err_deg": float(np.median(errors[best])),
-        "runner_up_mapping": signed_permutations()[runner_up].astype(int).tolist(),
+        "runner_up_mapping": signed_permutations(proper=False)[runner_up].astype(int).tolist(),
         "runner_up_moving_median_err_deg": float(np.median(errors[runner_up][moving])),
         "reader_mapping_moving_median_err_deg": float(np.median(errors[identity][moving])),
         "moving_median_slam_rotation_deg": float(np.degrees(np.median(slam.magnitude()[moving]))),

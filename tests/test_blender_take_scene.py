@@ -61,21 +61,26 @@ def test_run_stage_operator_runs_a_stage_and_refuses_unknown_ones(extension, sho
         bpy.ops.mee.run_stage(stage="dance")
 
 
-def test_solved_camera_appears_over_its_video(blender, short_take, tmp_path):
+def _imported_take_with_true_camera(short_take, tmp_path, **extra):
+    """An empty scene and an imported copy of the short take whose camera.npz is the truth."""
     import shutil
 
     from mee_addon.atomic import write_npz
+    from mee_addon.stages import STAGES
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     gt = short_take["gt"]
     take = tmp_path / "take"
     shutil.copytree(short_take["dir"], take)
-    from mee_addon.stages import STAGES
-
     STAGES["import"](take, lambda f, m: None)
     frames = len(gt["time_s"])
     write_npz(take / "camera.npz", time_s=gt["time_s"], R_wc=gt["camera_R_wc"], p_wc=gt["camera_p_wc"],
-              status=np.full(frames, 2, dtype=np.int8), K=gt["K"])
+              status=np.full(frames, 2, dtype=np.int8), K=gt["K"], **extra)
+    return take
+
+
+def test_solved_camera_appears_over_its_video(blender, short_take, tmp_path):
+    take = _imported_take_with_true_camera(short_take, tmp_path)
     write_ply(take / "points.ply", np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3, dtype=np.int16))
     bpy.data.movieclips.load(str(take / "head.mp4"))
     scene_results = blender("take_scene")
@@ -83,8 +88,22 @@ def test_solved_camera_appears_over_its_video(blender, short_take, tmp_path):
     scene_results.STAGE_RESULTS["slam"](take)  # re-running replaces, never stacks
     cams = [o for o in bpy.data.objects if o.type == "CAMERA"]
     assert len(cams) == 1 and bpy.context.scene.camera == cams[0]
-    assert cams[0].data.background_images[0].clip.frame_duration == frames
+    assert cams[0].data.background_images[0].clip.frame_duration == len(short_take["gt"]["time_s"])
     assert len(bpy.data.objects["MEE_Points"].data.vertices) == 3
+
+
+def test_a_stabilised_take_shows_the_camera_turned_as_its_picture(blender, short_take, tmp_path):
+    """camera.npz's R_wc is the body's; the video lines up with the picture's, R_wc_image."""
+    gt = short_take["gt"]
+    turn = rot.axis_rotation_matrix("X", np.radians(6.0))  # what HyperSmooth turned the picture by
+    take = _imported_take_with_true_camera(short_take, tmp_path, R_wc_image=gt["camera_R_wc"] @ turn)
+    scene_results = blender("take_scene")
+    scene_results.STAGE_RESULTS["slam"](take)
+    camera = bpy.data.objects["MEE_HeadCamera"]
+    for frame in (0, 500):
+        bpy.context.scene.frame_set(frame + 1)
+        shown = np.array(camera.matrix_world.to_3x3()) @ scene_results.OPENCV_TO_BLENDER_CAMERA
+        assert np.degrees(rot.matrix_angle(shown, gt["camera_R_wc"][frame] @ turn)) < 0.01
 
 
 def test_calibrated_take_puts_the_camera_into_the_world_and_loads_the_plots(blender, extension, short_take, tmp_path):

@@ -63,3 +63,16 @@ def test_installs_enables_runs_and_toggles_cleanly(built_zip, tmp_path):
     assert report["cli_export"]["status"] == 0 and (tmp_path / "installed.glb").stat().st_size > 10_000
     assert len(report["import_operator_objects"]) == 2  # the armature and its body
     assert (user / "extensions" / "user_default" / "mee_mocap" / "blender_manifest.toml").exists()
+
+
+def test_every_icon_the_panels_and_operators_name_exists_in_blender():
+    """A misspelt icon only fails when the panel is drawn, in front of the user."""
+    import re
+
+    known = {item.identifier for item in bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items}
+    named = set()
+    for path in [*(ROOT / "panels").glob("*.py"), *(ROOT / "operators").glob("*.py")]:
+        for expression in re.findall(r"icon=([^,)\n]+)", path.read_text()):
+            named.update(re.findall(r'"([A-Z][A-Z0-9_]+)"', expression))
+    assert len(named) >= 10
+    assert named <= known, sorted(named - known)

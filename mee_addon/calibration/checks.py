@@ -24,6 +24,9 @@ SYNC_RESIDUAL_WARN_S = 1.0 / 30.0
 #: protocol's, were put down out of order.
 ORDER_MARGIN = 4.0
 ORDER_MIN_ERROR_M = 0.02
+#: The aligned camera's vertical further than this from its own gravity sensor (GRAV): the
+#: board was not level, or a placement was off (degrees).
+GRAVITY_WARN_DEG = 2.0
 
 REDO = {
     "board": "lay both watches face up on the board, aligned with its axes, untouched for 3 s at the start",
@@ -128,3 +131,29 @@ def low_confidence(segments: dict[str, Segment], threshold: float = 0.5) -> list
                     f"check it in the plot and set it with --segment {name}=START:END if it is wrong")
             for name, s in segments.items() if s.source == "detected" and s.confidence < threshold]
 
+
+
+def vertical_against_gravity(R_wc: np.ndarray, grav: np.ndarray, axes: np.ndarray,
+                             usable: np.ndarray) -> tuple[dict, list[Finding]]:
+    """How far the aligned world's down (-z, seen from the camera) is from GRAV.
+
+    ``R_wc`` are the aligned body orientations, ``grav`` the camera's gravity directions in
+    its telemetry axes and ``axes`` the OpenCV camera axes from those (as the SLAM stage
+    found them). GoPro does not document whether GRAV points down or up, so the sign the
+    data agrees with is used and reported.
+    """
+    seen_down = np.einsum("tji,j->ti", R_wc[usable], [0.0, 0.0, -1.0])
+    grav_cv = grav[usable] @ axes.T
+    cos = np.clip(np.sum(seen_down * grav_cv, axis=1), -1.0, 1.0)
+    sign = 1.0 if np.median(cos) >= 0 else -1.0
+    angles = np.degrees(np.arccos(np.clip(sign * cos, -1.0, 1.0)))
+    median = float(np.median(angles))
+    summary = {"median_deg": round(median, 3), "p90_deg": round(float(np.percentile(angles, 90)), 3),
+               "frames": int(usable.sum()), "grav_points": "down" if sign > 0 else "up"}
+    findings = []
+    if median > GRAVITY_WARN_DEG:
+        findings.append(Finding("vertical_disagrees_with_grav", "warning",
+                                f"the camera alignment's vertical is {median:.1f} degrees from the camera's gravity sensor "
+                                f"(GRAV, median over {summary['frames']} frames): check that the board was level and that "
+                                "the camera lay flat on each mark, then calibrate again"))
+    return summary, findings

@@ -33,7 +33,8 @@ _HEADER = struct.Struct(">4scBH")
 # GoPro's camera axes (X right, Y forward out of the lens, Z up, as the HERO5 names its ACCL
 # columns "up/down, right/left, forward/back") expressed in the project's OpenCV camera frame
 # (x right, y down, z forward): row i gives OpenCV axis i in GoPro axes.
-_OPENCV_FROM_GOPRO = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+OPENCV_FROM_GOPRO = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
 # Column order of cameras that write no ORIN, from GoPro's GPMF documentation, keyed by the
 # firmware prefix in the MP4's FIRM box. Lower case means the axis is negated.
 DEFAULT_ORIN = {"HD5": "ZXY", "HD6": "YxZ", "FS1": "yXZ"}
@@ -199,7 +200,7 @@ def orin_matrix(orin: str) -> np.ndarray:
     gopro_from_stored = np.zeros((3, 3))
     for column, letter in enumerate(letters):
         gopro_from_stored["XYZ".index(letter.upper()), column] = 1.0 if letter.isupper() else -1.0
-    return _OPENCV_FROM_GOPRO @ gopro_from_stored
+    return OPENCV_FROM_GOPRO @ gopro_from_stored
 
 
 def physical_values(key: str, values: np.ndarray, orin: str | None) -> tuple[np.ndarray, str]:
@@ -228,6 +229,11 @@ def _unit_rows(values: np.ndarray) -> np.ndarray:
 STABILISED_IORI_DEG = 0.5
 
 
+def turn_angles_deg(quaternions: np.ndarray) -> np.ndarray:
+    """Angle of each (x, y, z, w) quaternion's rotation, degrees: how far IORI turned the image."""
+    return 2.0 * np.degrees(np.arccos(np.clip(np.abs(quaternions[:, 3]), 0.0, 1.0)))
+
+
 def stabilisation(settings: Mapping[str, str | np.ndarray], iori: np.ndarray | None = None) -> bool | None:
     """Whether the camera stabilised the image; None if the file cannot tell.
 
@@ -244,6 +250,5 @@ def stabilisation(settings: Mapping[str, str | np.ndarray], iori: np.ndarray | N
                 return value.strip().upper() not in _OFF_WORDS
             return bool(np.any(value))
     if iori is not None and len(iori):
-        angle = 2.0 * np.degrees(np.arccos(np.clip(np.abs(iori[:, 3]), 0.0, 1.0)))
-        return bool(angle.max() > STABILISED_IORI_DEG)
+        return bool(turn_angles_deg(iori).max() > STABILISED_IORI_DEG)
     return None

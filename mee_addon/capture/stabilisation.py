@@ -1,74 +1,144 @@
 """Electronic image stabilisation: the camera body's orientation from the stabilised image's.
 
 A GoPro with HyperSmooth turns the picture against its body frame by frame and writes that
-turn as IORI, and the body's own orientation as CORI. Structure from motion solves the
-orientation of the *image*, so the fixed head-to-camera transform only holds after the
-image's turn is taken back out. GoPro documents neither the composition order nor whether
-IORI maps image to body or back, so the order is chosen by the data (``choose_convention``):
-the one whose predicted relative rotations agree with the ones solved from the pixels.
-Angles of relative rotations do not depend on the axes they are written in, so the check
-needs no axis mapping between GoPro's quaternions and the OpenCV camera frame.
+turn as IORI, and the body's own orientation since the first frame as CORI. Structure from
+motion solves the orientation of the *image*, so the fixed head-to-camera transform only
+holds after the image's turn is taken back out.
+
+GoPro documents neither whether its quaternions map camera to world or back, nor whether
+IORI turns the body into the image or back, nor the axes they are written in. So all three
+are read off the data (``check_convention``): each candidate predicts the image's rotation
+between two frames a second apart from CORI and IORI alone, and the candidate whose
+predictions match the rotations solved from the pixels wins. The angle of a relative
+rotation does not depend on the axes it is written in, so the composition is chosen first
+from angles alone; the axes are then the signed permutation under which the whole relative
+rotations agree.
+
+Conventions are named by how the image's camera-to-world orientation is built from the
+stored quaternions C (CORI) and I (IORI): ``cori*iori`` is GoPro's documented reading
+(IORI relative to the body); the ``cori^-1`` forms are quaternions stored world-to-camera.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import rotations as rot
+from .gpmf import OPENCV_FROM_GOPRO, turn_angles_deg
 
-Compose = Callable[[np.ndarray, np.ndarray], np.ndarray]
-
-#: How the image orientation could be built from CORI (body) and IORI (image against body).
-CONVENTIONS: dict[str, Compose] = {
-    "cori*iori": lambda c, i: rot.quat_multiply(c, i),
-    "cori*iori^-1": lambda c, i: rot.quat_multiply(c, rot.quat_conjugate(i)),
-    "iori*cori": lambda c, i: rot.quat_multiply(i, c),
-    "iori^-1*cori": lambda c, i: rot.quat_multiply(rot.quat_conjugate(i), c),
+#: (invert the stored quaternions, power of IORI) for each reading.
+CONVENTIONS: dict[str, tuple[bool, int]] = {
+    "cori*iori": (False, 1),
+    "cori*iori^-1": (False, -1),
+    "cori^-1*iori^-1": (True, 1),
+    "cori^-1*iori": (True, -1),
 }
+DEFAULT_CONVENTION = "cori*iori"
+#: A winner must beat the runner-up by this factor to count as read off the data.
+DECISIVE_RATIO = 2.0
+#: Frames compared for the check are this far apart (seconds): turns large against noise.
+PAIR_SPACING_S = 1.0
+
+
+def signed_permutations(proper: bool = True) -> list[np.ndarray]:
+    """Every matrix that reorders and flips three axes; ``proper``: rotations only (24 of 48)."""
+    out = []
+    for order in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            m = np.zeros((3, 3))
+            m[range(3), order] = signs
+            if not proper or np.linalg.det(m) > 0:
+                out.append(m)
+    return out
+
+
+#: The candidate axes: OpenCV camera axes from the quaternions' axes (rows: x, y, z).
+AXES_CANDIDATES = signed_permutations()
+
+
+def _body_and_image(cori: np.ndarray, iori: np.ndarray, convention: str) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-to-world body and image orientations (quaternions, the quaternions' axes)."""
+    invert, power = CONVENTIONS[convention]
+    body, turn = (rot.quat_conjugate(cori), rot.quat_conjugate(iori)) if invert else (cori, iori)
+    return body, rot.quat_multiply(body, turn if power > 0 else rot.quat_conjugate(turn))
 
 
 def image_orientation(cori: np.ndarray, iori: np.ndarray, convention: str) -> np.ndarray:
-    return CONVENTIONS[convention](cori, iori)
+    """The image's camera-to-world orientation that ``convention`` reads from CORI and IORI."""
+    return _body_and_image(cori, iori, convention)[1]
 
 
-#: Undoing a convention is composing with the opposite one: image = C I gives C = image I^-1.
-_UNDO = {"cori*iori": "cori*iori^-1", "cori*iori^-1": "cori*iori", "iori*cori": "iori^-1*cori", "iori^-1*cori": "iori*cori"}
-
-
-def body_from_image(image: np.ndarray, iori: np.ndarray, convention: str) -> np.ndarray:
-    """The camera body's orientation from the image's (quaternions), undoing IORI's turn."""
-    return CONVENTIONS[_UNDO[convention]](image, iori)
+def image_from_body(cori: np.ndarray, iori: np.ndarray, convention: str, axes: np.ndarray) -> np.ndarray:
+    """Per frame, the image's turn against the body as rotation matrices in OpenCV camera
+    axes: R_image = R_body @ this, so R_body = R_image @ this.T."""
+    body, image = _body_and_image(cori, iori, convention)
+    turn = rot.quat_to_matrix(rot.quat_multiply(rot.quat_conjugate(body), image))
+    return axes @ turn @ axes.T
 
 
 @dataclass(frozen=True)
 class ConventionCheck:
-    """Median disagreement (degrees) of each convention with the solved relative rotations."""
+    """What the data said, as median disagreements (degrees) with the solved rotations."""
 
     best: str
-    median_error_deg: dict[str, float]
+    axes: np.ndarray  # (3, 3) OpenCV camera axes from the quaternions' axes
+    error_deg: float  # whole relative rotations, best reading and axes
+    runner_up_deg: float  # the same for the next best reading-and-axes pair
+    angle_error_deg: dict[str, float]  # rotation angles only, by reading, and for CORI alone
+
+    @property
+    def decisive(self) -> bool:
+        return self.runner_up_deg > DECISIVE_RATIO * self.error_deg
+
+    def to_json(self) -> dict:
+        return {"convention": self.best, "axes_opencv_from_quaternion": self.axes.astype(int).tolist(),
+                "error_deg": round(self.error_deg, 3), "runner_up_deg": round(self.runner_up_deg, 3),
+                "decisive": self.decisive, "angle_error_deg": {k: round(v, 3) for k, v in self.angle_error_deg.items()}}
 
 
-def _relative_angles(q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-    return rot.quat_angle(q[pairs[:, 0]], q[pairs[:, 1]])
+def _relative(q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """Rotation from the first to the second frame of each pair, in the camera's own axes."""
+    return rot.quat_multiply(rot.quat_conjugate(q[pairs[:, 0]]), q[pairs[:, 1]])
 
 
-def choose_convention(solved: np.ndarray, cori: np.ndarray, iori: np.ndarray, pairs: np.ndarray) -> ConventionCheck:
-    """The composition whose relative rotations over frame ``pairs`` match ``solved``'s.
+def _median_angle_gap(predicted: np.ndarray, seen: np.ndarray) -> float:
+    return float(np.median(np.abs(turn_angles_deg(predicted) - turn_angles_deg(seen))))
 
-    ``solved`` are image orientations from the pixels (any world frame), ``cori``/``iori`` the
-    camera's quaternions at the same frames; ``pairs`` (P, 2) are frame indices to compare,
-    a second or so apart so that the turns are large against the noise.
+
+def check_convention(solved: np.ndarray, cori: np.ndarray, iori: np.ndarray, pairs: np.ndarray) -> ConventionCheck:
+    """The reading and axes under which CORI and IORI predict the rotations in ``solved``.
+
+    ``solved`` are camera-to-world image orientations from the pixels (quaternions, OpenCV
+    camera axes, any world frame), ``cori``/``iori`` the camera's quaternions at the same
+    frames; ``pairs`` (P, 2) are the frame indices to compare. Every reading is tried with
+    every axis candidate on whole relative rotations; the angle-only gaps, which need no
+    axes, are kept as evidence a reader can check by hand.
     """
-    seen = _relative_angles(solved, pairs)
-    errors = {}
-    for name, compose in CONVENTIONS.items():
-        predicted = _relative_angles(compose(cori, iori), pairs)
-        errors[name] = float(np.degrees(np.median(np.abs(predicted - seen))))
-    body_only = float(np.degrees(np.median(np.abs(_relative_angles(cori, pairs) - seen))))
-    return ConventionCheck(min(errors, key=errors.get), {**errors, "cori alone": body_only})
+    seen = _relative(solved, pairs)
+    seen_m = rot.quat_to_matrix(seen)
+    angle_errors, scored = {}, []
+    for name in CONVENTIONS:
+        predicted = _relative(image_orientation(cori, iori, name), pairs)
+        angle_errors[name] = _median_angle_gap(predicted, seen)
+        predicted_m = rot.quat_to_matrix(predicted)
+        for number, m in enumerate(AXES_CANDIDATES):
+            error = float(np.degrees(np.median(rot.matrix_angle(m @ predicted_m @ m.T, seen_m))))
+            scored.append((error, name, number))
+    angle_errors["cori alone"] = _median_angle_gap(_relative(cori, pairs), seen)
+    scored.sort()
+    (error, best, number), runner_up = scored[0], scored[1][0]
+    return ConventionCheck(best, AXES_CANDIDATES[number], error, runner_up, angle_errors)
+
+
+def comparison_pairs(usable: np.ndarray, segment: np.ndarray, fps: float) -> np.ndarray:
+    """Frame pairs PAIR_SPACING_S apart, both solved in the same set of coordinates."""
+    gap = max(int(round(PAIR_SPACING_S * fps)), 1)
+    first = np.arange(len(usable) - gap)
+    keep = usable[first] & usable[first + gap] & (segment[first] == segment[first + gap])
+    return np.stack([first[keep], first[keep] + gap], axis=1)
 
 
 def stabilisation_warning(stabilised: bool | None, telemetry: dict) -> str | None:
@@ -78,3 +148,8 @@ def stabilisation_warning(stabilised: bool | None, telemetry: dict) -> str | Non
                 "the camera), so head rotations will be off by several degrees; record with "
                 "stabilisation (HyperSmooth) off, or use a camera that writes IORI")
     return None
+
+
+def default_axes() -> np.ndarray:
+    """Where the data cannot tell: GoPro's camera axes as its ACCL and GYRO use them."""
+    return OPENCV_FROM_GOPRO.copy()

@@ -198,6 +198,7 @@ def read_frame(path: str | os.PathLike, index: int) -> np.ndarray:
 def inspect_video(path: str | os.PathLike) -> dict:
     """The ``inspect --json`` report of a video: plain JSON types, keys as the CLI documents."""
     info = probe_video(path)
+    turn = read_telemetry(path)["IORI"].values if "IORI" in info.telemetry else None
     return {
         "frames": info.frames,
         "fps": info.fps,
@@ -208,7 +209,18 @@ def inspect_video(path: str | os.PathLike) -> dict:
         "timecode": info.timecode,
         "stabilised": info.stabilised,
         "telemetry": info.telemetry,
+        "stabilisation": _stabilisation_report(info, turn),
     }
+
+
+def _stabilisation_report(info: VideoInfo, iori: np.ndarray | None) -> dict:
+    """What says the picture was stabilised, and how far IORI turned it."""
+    report: dict = {"stabilised": info.stabilised, "image_turn": "IORI" if iori is not None else None}
+    if iori is not None and len(iori):
+        turned = gpmf.turn_angles_deg(iori)
+        report.update(image_turn_median_deg=round(float(np.median(turned)), 3), image_turn_max_deg=round(float(turned.max()), 3))
+    report["orientation_streams"] = [k for k in ("CORI", "IORI", "GRAV") if k in info.telemetry]
+    return report
 
 
 # --- the MP4 index -----------------------------------------------------------------------

@@ -44,7 +44,9 @@ from ..calibration.time_sync import (
     video_swing_tops,
 )
 from ..calibration.video_signals import VideoSignals, measure_video
+from ..capture.frame_telemetry import telemetry_at_frames
 from ..capture.imu_stream import ImuStream, load_imu_npz, resample, smooth_acceleration
+from ..capture.stabilisation import default_axes
 from ..errors import InputError
 from ..progress import Report
 from ..synth import protocol as proto
@@ -199,7 +201,23 @@ def _camera(state: _Run, segments: dict[str, Segment], performance_start: int) -
     summary = {"source": "camera.npz", "slam_model": model, "world_from_slam": world_from_slam.to_json(), "h0_m": float(board["height_m"]),
                "placement_order": [mark + 1 for mark in used], "placement_errors_cm": (100 * errors).round(2).tolist(),
                "T_head_cam": {"R": R_head_cam.tolist(), "t": camera_in_head.tolist()}}
+    tracked = np.interp(state.times, track.time_s, track.tracked.astype(float)) > 0.5
+    vertical = _vertical_check(state, path, R_wc, tracked)
+    if vertical is not None:
+        summary["vertical_vs_grav"] = vertical
     return summary, {"head_rot": head_rot, "head_pos": head_pos}
+
+
+def _vertical_check(state: _Run, camera_npz: Path, R_wc: np.ndarray, tracked: np.ndarray) -> dict | None:
+    """The alignment's vertical against the camera's GRAV, where the video carries it."""
+    grav = telemetry_at_frames(state.folder / state.take["video"], len(state.times), state.fps).grav
+    if grav is None or not tracked.any():
+        return None
+    with np.load(camera_npz) as camera:
+        axes = camera["telemetry_axes"] if "telemetry_axes" in camera.files else default_axes()
+    summary, findings = checks.vertical_against_gravity(R_wc, grav, axes, tracked)
+    state.findings += findings
+    return summary
 
 
 def _wrists(state: _Run, syncs: dict[str, ClockSync], board: Segment, tpose: Segment):

@@ -25,6 +25,7 @@ from ..progress import Report, silent
 from ..retarget import retarget
 from ..take import write_take
 from . import protocol as proto
+from . import stabilise
 from .head_camera import camera_path, mark_poses
 from .render import Capsule, intrinsics, render_video
 from .rig import HFOV_DEG, IMAGE_SIZE
@@ -97,8 +98,14 @@ def _arm_capsules(pos: np.ndarray, names: tuple[str, ...]) -> list[list[Capsule]
     return frames
 
 
-def synthesise(bvh: str | os.PathLike, out: str | os.PathLike, seed: int = 0, report: Report = silent) -> dict:
-    """Write the take folder ``out`` for the clip ``bvh``; returns a summary of what it holds."""
+def synthesise(bvh: str | os.PathLike, out: str | os.PathLike, seed: int = 0, report: Report = silent,
+               stabilisation: str = "off") -> dict:
+    """Write the take folder ``out`` for the clip ``bvh``; returns a summary of what it holds.
+
+    ``stabilisation`` is one of ``stabilise.MODES``: the picture from a smoothed virtual camera,
+    with or without the telemetry that says how it turned.
+    """
+    stabilise.check_mode(stabilisation)
     rng = np.random.default_rng(seed)
     clip = resample_motion(retarget(read_bvh(bvh)), proto.FPS)
     session, room = fit_in_room(proto.build_session(clip, rng), seed, str(bvh))
@@ -109,6 +116,7 @@ def synthesise(bvh: str | os.PathLike, out: str | os.PathLike, seed: int = 0, re
     board_origin = np.array([0.0, 0.0, proto.BOARD_HEIGHT_M])
     head = names.index("head")
     camera = camera_path(pos[:, head], rots[:, head], times, board_origin)
+    image = stabilise.stabilised_camera(camera.R_wc, motion.fps, stabilisation)
     K = intrinsics(IMAGE_SIZE, HFOV_DEG)
     wall_start = datetime(2026, 5, 1, 10, 0, tzinfo=UTC) + timedelta(minutes=seed % 10_000)
 
@@ -126,16 +134,17 @@ def synthesise(bvh: str | os.PathLike, out: str | os.PathLike, seed: int = 0, re
             write_watch(work / f"watch_{side}.csv", truth, dev_rot, dev_pos, motion.fps, wall_start, rng, separator=",;"[n])
         report(0.02, "rendering the head camera")
         frames = render_video(
-            room, K, camera.R_wc, camera.p_wc, IMAGE_SIZE, work / "head.mp4", fps=motion.fps,
+            room, K, image.R_wc_image, camera.p_wc, IMAGE_SIZE, work / "head.mp4", fps=motion.fps,
             arms_seq=_arm_capsules(pos, names), progress=lambda f, m: report(0.02 + 0.96 * f, m),
         )
-        _write_ground_truth(work / "gt.npz", session, pos, rots, camera, K, board_origin, truths, room)
+        stabilise.write_telemetry(work / "head.mp4", stabilisation, camera.R_wc, image.image_from_body, motion.fps)
+        _write_ground_truth(work / "gt.npz", session, pos, rots, camera, K, board_origin, truths, room, image)
         write_take(work, {
             "created_by": "mee_addon synth", "source_bvh": Path(bvh).name, "seed": seed,
             "watch_left": "watch_left.csv", "watch_right": "watch_right.csv", "video": "head.mp4",
             "camera_start_wall_time": wall_start.isoformat(), "fps": motion.fps, "frames": frames,
             "board": {"height_m": proto.BOARD_HEIGHT_M, "camera_marks_m": proto.CAMERA_MARKS.tolist()},
-            "ground_truth": "gt.npz",
+            "ground_truth": "gt.npz", "stabilisation": stabilisation,
         })
         _replace_folder(work, target)
     except BaseException:
@@ -146,7 +155,7 @@ def synthesise(bvh: str | os.PathLike, out: str | os.PathLike, seed: int = 0, re
             "performance_start_frame": session.performance_start, "room_size_m": room.size.tolist()}
 
 
-def _write_ground_truth(path, session, pos, rots, camera, K, board_origin, truths, room) -> None:
+def _write_ground_truth(path, session, pos, rots, camera, K, board_origin, truths, room, image) -> None:
     motion = session.motion
     skel = motion.skeleton
     head = skel.index("head")
@@ -165,6 +174,7 @@ def _write_ground_truth(path, session, pos, rots, camera, K, board_origin, truth
         joint_positions=pos, time_s=session.times, performance_start=np.array(session.performance_start),
         head_pos=pos[:, head], head_rot=rots[:, head],
         camera_R_wc=camera.R_wc, camera_p_wc=camera.p_wc, camera_on_head=camera.on_head, K=K,
+        image_R_wc=image.R_wc_image, image_from_body=image.image_from_body,
         image_size=np.array(IMAGE_SIZE), board_origin=board_origin, mark_R_wc=mark_R, mark_p_wc=mark_p,
         segment_names=np.array(list(proto.SEGMENTS)), segment_times=np.array(list(proto.SEGMENTS.values())),
         room_seed=np.array(room.seed), room_size=room.size, **per_watch,

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..bench import looped_demo_motion
 from ..synth import protocol as proto
+from ..synth import stabilise
 from ..synth.head_camera import camera_path
 from ..synth.render import intrinsics, render_video
 from ..synth.rig import HFOV_DEG, IMAGE_SIZE
@@ -22,14 +23,16 @@ from ..synth.session import fit_in_room
 
 @dataclass(frozen=True)
 class DemoClip:
-    R_wc: np.ndarray  # (N, 3, 3) true camera-to-world rotations
+    R_wc: np.ndarray  # (N, 3, 3) true camera-to-world rotations of the camera body
     p_wc: np.ndarray  # (N, 3) true camera centres
     K: np.ndarray
+    R_wc_image: np.ndarray  # (N, 3, 3) the picture's, different from R_wc when stabilised
 
 
 def render_demo_clip(out: str | os.PathLike, seconds: float, seed: int = 0, textured: bool = True,
-                     skip_s: float = 0.0) -> DemoClip:
-    """Render ``seconds`` of the walk (from ``skip_s`` into it) to the MP4 ``out``."""
+                     skip_s: float = 0.0, stabilisation: str = "off") -> DemoClip:
+    """Render ``seconds`` of the walk (from ``skip_s`` into it) to the MP4 ``out``, stabilised
+    as ``stabilisation`` (``synth.stabilise.MODES``) says."""
     motion = proto.place_clip(looped_demo_motion(skip_s + seconds))
     session, room = fit_in_room(proto.Session(motion, 0), seed, "bundled walk")
     if not textured:
@@ -40,5 +43,7 @@ def render_demo_clip(out: str | os.PathLike, seconds: float, seed: int = 0, text
     times = proto.PERFORMANCE_START_S + np.arange(motion.num_frames) / motion.fps  # camera on the head
     camera = camera_path(pos[first:, head], rots[first:, head], times[first:], np.zeros(3))
     K = intrinsics(IMAGE_SIZE, HFOV_DEG)
-    render_video(room, K, camera.R_wc, camera.p_wc, IMAGE_SIZE, out, fps=motion.fps)
-    return DemoClip(camera.R_wc, camera.p_wc, K)
+    image = stabilise.stabilised_camera(camera.R_wc, motion.fps, stabilisation)
+    render_video(room, K, image.R_wc_image, camera.p_wc, IMAGE_SIZE, out, fps=motion.fps)
+    stabilise.write_telemetry(out, stabilisation, camera.R_wc, image.image_from_body, motion.fps)
+    return DemoClip(camera.R_wc, camera.p_wc, K, image.R_wc_image)

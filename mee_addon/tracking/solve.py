@@ -24,6 +24,7 @@ from .. import atomic
 from ..capture.video import VideoInfo, probe_video
 from ..errors import InputError
 from ..progress import Report, silent
+from .body_orientation import BodyOrientation, undo_stabilisation
 from .colmap_map import Intrinsics, MapOptions, build_map, keyframe_observations, keyframe_poses
 from .keyframes import MIN_CORNERS, KeyframeOptions, Keyframes, select_keyframes
 from .merge import merge_overlapping
@@ -136,7 +137,8 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         raise InputError(video, f"only {100 * registered:.0f}% of frames could be tracked (lost: "
                          f"{_describe(spans)}): too little texture", _TEXTURE_FIX, frame=spans[0][0])
     K, camera = _camera_report(cameras[0], scale, intrinsics is not None)
-    _write(out, traj, K, models, segment_of, reg.inliers)
+    body = undo_stabilisation(video, traj, info.fps)
+    _write(out, traj, K, models, segment_of, reg.inliers, body)
     report(1.0, "camera solved")
     return {
         "frames": info.frames, "fps": info.fps, "working_size": list(size), "keyframes": len(keys.names),
@@ -146,6 +148,7 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         "interpolated_fraction": float(np.mean(traj.status == INTERPOLATED)), "registered_fraction": registered,
         "lost_spans": traj.spans(LOST), "segments": traj.segments(), "camera": camera,
         "K": K.tolist(), "pass_seconds": {k: round(v, 2) for k, v in seconds.items()}, "threads": threads,
+        "stabilisation": {"stabilised": info.stabilised, **body.record},
     }
 
 
@@ -182,7 +185,9 @@ def _describe(spans: list[tuple[int, int]], limit: int = 5) -> str:
 
 
 def _write(out: Path, traj: Trajectory, K: np.ndarray, models: list[pycolmap.Reconstruction], segment_of: np.ndarray,
-           inliers: np.ndarray) -> None:
+           inliers: np.ndarray, body: BodyOrientation) -> None:
+    """``R_wc`` is the camera body's orientation; where that differs from the picture's (a
+    stabilised video) ``R_wc_image`` keeps the picture's, for overlays on the footage."""
     xyz, rgb, seg = [], [], []
     for number, model in enumerate(models):
         for point in model.points3D.values():
@@ -190,5 +195,9 @@ def _write(out: Path, traj: Trajectory, K: np.ndarray, models: list[pycolmap.Rec
             rgb.append(point.color)
             seg.append(segment_of[number])
     write_ply(out / "points.ply", np.array(xyz).reshape(-1, 3), np.array(rgb).reshape(-1, 3), np.array(seg, np.int16))
-    atomic.write_npz(out / "camera.npz", time_s=traj.time_s, R_wc=traj.R_wc, p_wc=traj.p_wc, status=traj.status,
-                     K=K, segment=traj.segment, inliers=inliers.astype(np.int32))
+    extra = {"telemetry_axes": body.axes}
+    if body.R_wc_body is not None:
+        extra["R_wc_image"] = traj.R_wc
+    R_wc = traj.R_wc if body.R_wc_body is None else body.R_wc_body
+    atomic.write_npz(out / "camera.npz", time_s=traj.time_s, R_wc=R_wc, p_wc=traj.p_wc, status=traj.status,
+                     K=K, segment=traj.segment, inliers=inliers.astype(np.int32), **extra)

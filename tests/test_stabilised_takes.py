@@ -1,0 +1,165 @@
+"""Stabilised synthetic takes end to end: the telemetry GoPro would write, read back, and undone.
+
+The stabilised take is the shared short take's twin (same clip, seed, room, watches), only
+rendered from HyperSmooth's smoothed virtual camera with IORI, CORI and GRAV in the MP4.
+"""
+
+import json
+import shutil
+import subprocess
+import sys
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from mee_addon import rotations as rot
+from mee_addon.atomic import write_npz
+from mee_addon.calibration import checks
+from mee_addon.capture.frame_telemetry import telemetry_at_frames
+from mee_addon.capture.gpmf import OPENCV_FROM_GOPRO, parse_klv, walk
+from mee_addon.capture.video import inspect_video, iter_frames, probe_video, read_telemetry
+from mee_addon.evaluation import evaluate_take
+from mee_addon.stages import STAGES
+from mee_addon.synth import gpmf_writer, stabilise
+from mee_addon.synth.mp4_telemetry import add_telemetry
+from mee_addon.synth.render import render_video
+from mee_addon.synth.room import Room
+from mee_addon.synth.session import synthesise
+from mee_addon.tracking.demo_clip import render_demo_clip
+
+QUIET = lambda fraction, message: None  # noqa: E731
+
+
+def _true_turn(R_wc: np.ndarray, R_wc_image: np.ndarray) -> np.ndarray:
+    return np.swapaxes(R_wc, 1, 2) @ R_wc_image
+
+
+@pytest.fixture(scope="module")
+def stabilised_clip(tmp_path_factory):
+    path = tmp_path_factory.mktemp("stab") / "clip.mp4"
+    return path, render_demo_clip(path, 2.0, seed=4, stabilisation="hypersmooth")
+
+
+def test_klv_items_read_back_as_written():
+    q = rot.axis_angle_to_quat(np.array([[0.1, -0.2, 0.3], [0.0, 0.0, 0.0]]))
+    stream = gpmf_writer.StreamData("IORI", "ImageOrientation", q)
+    (payload,) = gpmf_writer.payloads([stream], samples_per_payload=2)
+    items = {item.key: item for item in walk(parse_klv(payload))}
+    assert items["DVNM"].text() == "Camera" and items["STNM"].text() == "ImageOrientation"
+    stored = items["IORI"].numbers() / gpmf_writer.UNIT_SCALE  # GoPro's order: w, x, y, z
+    np.testing.assert_allclose(stored[:, [1, 2, 3, 0]], q, atol=1 / gpmf_writer.UNIT_SCALE)
+    assert len(payload) % 4 == 0
+
+
+def test_a_stabilised_clip_carries_the_telemetry_a_gopro_writes(stabilised_clip):
+    path, clip = stabilised_clip
+    info = probe_video(path)
+    assert info.frames == 60 and info.stabilised is True
+    assert {k: v["samples"] for k, v in info.telemetry.items()} == {"CORI": 60, "IORI": 60, "GRAV": 60}
+    assert sum(1 for _ in iter_frames(path)) == 60  # the decoder still reads every frame
+    report = inspect_video(path)
+    assert report["stabilised"] is True and set(report["telemetry"]) == {"CORI", "IORI", "GRAV"}
+    assert report["stabilisation"]["image_turn_max_deg"] > 1.0
+    frame = telemetry_at_frames(path, info.frames, info.fps)
+    iori_cv = OPENCV_FROM_GOPRO @ rot.quat_to_matrix(frame.iori) @ OPENCV_FROM_GOPRO.T
+    turn = _true_turn(clip.R_wc, clip.R_wc_image)
+    assert np.degrees(rot.matrix_angle(iori_cv, turn)).max() < 0.02  # int16 storage
+    down = np.einsum("tji,j->ti", clip.R_wc, [0.0, 0.0, -1.0])
+    assert np.degrees(np.arccos(np.clip(np.sum(frame.grav @ OPENCV_FROM_GOPRO.T * down, axis=1), -1, 1))).max() < 0.02
+
+
+def test_telemetry_on_gopro_timing_is_interpolated_onto_the_frames(tmp_path):
+    """29.97 fps video, payloads lasting 1001 ms of 25 samples each: IORI turning at a steady rate."""
+    fps = Fraction(30000, 1001)
+    frames = 90
+    video = tmp_path / "gopro.mp4"
+    R = np.broadcast_to(np.eye(3), (frames, 3, 3))
+    K = np.array([[60.0, 0, 32], [0, 60.0, 24], [0, 0, 1]])
+    render_video(Room.generate(0, textured=False), K, R, np.zeros((frames, 3)) + [0, 0, 1.5], (64, 48), video, fps=float(fps))
+    rate = np.radians(10.0)  # rad/s about one axis
+    sample_times = np.arange(75) * 1.001 / 25  # where the reader puts 3 payloads of 25 samples
+    iori = rot.axis_angle_to_quat(np.outer(rate * sample_times, [0.0, 0.0, 1.0]))
+    chunks = gpmf_writer.payloads([gpmf_writer.StreamData("IORI", "ImageOrientation", iori)], 25)
+    add_telemetry(video, chunks, [1001] * len(chunks))
+    np.testing.assert_allclose(read_telemetry(video)["IORI"].time_s, sample_times, atol=1e-9)
+    at = telemetry_at_frames(video, frames, float(fps))
+    angle = np.linalg.norm(rot.quat_to_axis_angle(at.iori), axis=1)
+    expected = rate * np.minimum(np.arange(frames) / float(fps), sample_times[-1])  # held after the last sample
+    assert np.degrees(np.abs(angle - expected)).max() < 0.01
+    assert at.cori is None and at.grav is None
+
+
+@pytest.fixture(scope="module")
+def twins(short_take, tmp_path_factory):
+    """The shared short take and its stabilised twin, each through import, SLAM and calibration."""
+    folder = tmp_path_factory.mktemp("twins")
+    plain = folder / "plain"
+    shutil.copytree(short_take["dir"], plain)
+    stabilised = folder / "stabilised"
+    synthesise(short_take["dir"].parent / "short.bvh", stabilised, seed=3, stabilisation="hypersmooth")
+    for take in (plain, stabilised):
+        for stage in ("import", "slam", "calibrate"):
+            STAGES[stage](take, QUIET)
+    uncorrected = folder / "uncorrected"  # the same solve, the image's orientation taken for the body's
+    shutil.copytree(stabilised, uncorrected)
+    with np.load(uncorrected / "camera.npz") as camera:
+        arrays = dict(camera)
+    write_npz(uncorrected / "camera.npz", **{**arrays, "R_wc": arrays["R_wc_image"]})
+    STAGES["calibrate"](uncorrected, QUIET)
+    return {name: evaluate_take(folder / name) for name in ("plain", "stabilised", "uncorrected")} | {"dir": folder}
+
+
+def test_the_head_rotation_with_the_correction_matches_an_unstabilised_take(twins):
+    plain, corrected, uncorrected = (twins[k]["head_rot_err_deg"] for k in ("plain", "stabilised", "uncorrected"))
+    assert corrected < 1.0
+    assert abs(corrected - plain) < 0.3
+    assert uncorrected > corrected + 0.5  # what the correction is worth on this clip
+
+
+def test_the_slam_stage_records_how_the_convention_was_checked(twins):
+    record = json.loads((twins["dir"] / "stabilised" / "stage_slam.json").read_text())["stabilisation"]
+    assert record["stabilised"] is True and record["corrected"] is True
+    check = record["checked_against_pixels"]
+    assert record["convention"] == check["convention"] == stabilise.CONVENTION
+    assert check["decisive"] and check["axes_opencv_from_quaternion"] == OPENCV_FROM_GOPRO.astype(int).tolist()
+    assert check["angle_error_deg"]["cori alone"] > check["angle_error_deg"][check["convention"]]
+    assert "warning" not in record
+    plain = json.loads((twins["dir"] / "plain" / "stage_slam.json").read_text())["stabilisation"]
+    assert plain == {"stabilised": None, "corrected": False, "reason": "the video has no IORI"}
+
+
+def test_grav_confirms_the_aligned_vertical(twins):
+    calibration = json.loads((twins["dir"] / "stabilised" / "calibration.json").read_text())
+    vertical = calibration["camera"]["vertical_vs_grav"]
+    assert vertical["median_deg"] < 1.0 and vertical["grav_points"] == "down"
+    assert not [f for f in calibration["findings"] if f["code"] == "vertical_disagrees_with_grav"]
+    assert "vertical_vs_grav" not in json.loads((twins["dir"] / "plain" / "calibration.json").read_text())["camera"]
+
+
+def test_a_tilted_alignment_is_reported_in_degrees():
+    rng = np.random.default_rng(2)
+    R_wc = rot.quat_to_matrix(rot.axis_angle_to_quat(rng.normal(scale=0.3, size=(50, 3))))
+    tilt = rot.axis_rotation_matrix("X", np.radians(4.0))
+    grav = np.einsum("tji,j->ti", tilt @ R_wc, [0.0, 0.0, -1.0]) @ OPENCV_FROM_GOPRO
+    summary, findings = checks.vertical_against_gravity(R_wc, grav, OPENCV_FROM_GOPRO, np.ones(50, bool))
+    assert summary["median_deg"] == pytest.approx(4.0, abs=0.01)
+    assert [f.code for f in findings] == ["vertical_disagrees_with_grav"] and "4.0 degrees" in findings[0].message
+
+
+def test_a_stabilised_video_without_iori_warns_in_the_cli(short_take, tmp_path):
+    take = tmp_path / "take"
+    shutil.copytree(short_take["dir"], take)
+    video = take / "head.mp4"
+    gt = short_take["gt"]
+    stabilise.write_telemetry(video, "unrecorded", gt["camera_R_wc"], gt["image_from_body"], 30.0)
+    info = probe_video(video)
+    assert info.stabilised is True and "IORI" not in info.telemetry
+    done = subprocess.run([sys.executable, "-m", "mee_addon", "run", str(take), "--stage", "import", "--progress", "none"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "warning (import): the camera stabilised this video but recorded no IORI" in done.stderr
+    assert "stabilisation (HyperSmooth) off" in done.stderr
+    imported = json.loads((take / "import.json").read_text())
+    assert imported["video"]["stabilised"] is True and len(imported["video"]["warnings"]) == 1
