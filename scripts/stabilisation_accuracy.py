@@ -7,9 +7,9 @@ without stabilisation, one with HyperSmooth's smoothed virtual camera and the IO
 GRAV a GoPro writes. Both go through import, SLAM and calibration; the stabilised one is
 calibrated a second time with the image's orientation taken for the body's (what happens
 without the correction). Prints one JSON line per clip, then a Markdown table: head-rotation
-errors after calibration and camera-body rotation errors of the trajectory alone (after a
-Sim(3) fit, so free of the calibration's own error), medians over the performance in
-degrees, and what the SLAM stage found.
+errors after calibration, and camera-body orientation errors of the trajectory alone (after
+the one best rotation: free of the calibration's own error), medians over the performance in
+degrees; then what the SLAM stage found.
 """
 
 from __future__ import annotations
@@ -69,13 +69,13 @@ def score(clip: Path, out: Path, seed: int) -> dict:
             "check_error_deg": check.get("error_deg"), "check_runner_up_deg": check.get("runner_up_deg"),
             "vertical_vs_grav_deg": vertical.get("median_deg"),
             **{f"head_rot_{name}_deg": value for name, value in errors.items()},
-            **{f"camera_rot_{name}_deg": m["slam_perf_rot_err_deg"] for name, m in metrics.items()},
+            **{f"camera_orient_{name}_deg": m["slam_perf_orient_err_deg"] for name, m in metrics.items()},
             "corrected_minus_plain_deg": errors["corrected"] - errors["plain"]}
 
 
 COLUMNS = ("iori_perf_median_deg", "iori_max_deg", "head_rot_plain_deg", "head_rot_corrected_deg",
-           "corrected_minus_plain_deg", "head_rot_uncorrected_deg", "camera_rot_plain_deg", "camera_rot_corrected_deg",
-           "camera_rot_uncorrected_deg", "convention", "decisive", "check_error_deg", "check_runner_up_deg",
+           "corrected_minus_plain_deg", "head_rot_uncorrected_deg", "camera_orient_plain_deg", "camera_orient_corrected_deg",
+           "camera_orient_uncorrected_deg", "convention", "decisive", "check_error_deg", "check_runner_up_deg",
            "vertical_vs_grav_deg")
 
 

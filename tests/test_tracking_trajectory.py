@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from mee_addon import rotations as rot
 from mee_addon.tracking.register import Registration
@@ -43,3 +44,18 @@ def test_long_gaps_ends_and_segment_changes_stay_lost():
 def test_runs():
     assert runs(np.array([1, 1, 0, 1, 0, 0, 1], bool)) == [(0, 1), (3, 3), (6, 6)]
     assert runs(np.zeros(3, bool)) == []
+
+
+def test_orientation_errors_ignore_the_world_frame_and_the_positions():
+    from mee_addon.tracking.accuracy import orientation_errors
+
+    rng = np.random.default_rng(4)
+    truth = rot.quat_to_matrix(rot.axis_angle_to_quat(rng.normal(scale=1.0, size=(200, 3))))
+    noise = rot.quat_to_matrix(rot.axis_angle_to_quat(rng.normal(scale=np.radians(0.2), size=(200, 3))))
+    world = rot.axis_rotation_matrix("Z", 2.0) @ rot.axis_rotation_matrix("X", 0.4)
+    solved = world.T @ truth @ noise
+    errors = orientation_errors(solved, truth, np.ones(200, bool))
+    assert np.median(errors) == pytest.approx(np.median(np.degrees(rot.matrix_angle(noise, np.eye(3)))), abs=0.03)
+    turned = solved.copy()
+    turned[100:] = turned[100:] @ rot.axis_rotation_matrix("Y", np.radians(3.0))  # half the take turned 3 degrees
+    assert np.median(orientation_errors(turned, truth, np.ones(200, bool))[100:]) > 1.0

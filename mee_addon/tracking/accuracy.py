@@ -34,6 +34,16 @@ def trajectory_errors(R_wc: np.ndarray, p_wc: np.ndarray, gt_R_wc: np.ndarray, g
     return ang, pos
 
 
+def orientation_errors(R_wc: np.ndarray, gt_R_wc: np.ndarray, fit: np.ndarray) -> np.ndarray:
+    """Per-frame rotation errors (degrees) after the one rotation that best maps the solved
+    orientations onto the true ones over ``fit`` frames: orientation alone, untouched by any
+    error in the positions that a Sim(3) fit would spread into the rotations."""
+    offsets = rot.matrix_to_quat(gt_R_wc[fit] @ np.swapaxes(R_wc[fit], 1, 2))
+    offsets *= np.where(offsets @ offsets[0] < 0, -1.0, 1.0)[:, None]
+    mean = rot.quat_to_matrix(rot.quat_normalize(offsets.mean(axis=0)))
+    return np.degrees(rot.matrix_angle(mean @ R_wc, gt_R_wc))
+
+
 def slam_metrics(camera: dict[str, np.ndarray], gt_R_wc: np.ndarray, gt_p_wc: np.ndarray,
                  performance_start: int) -> dict[str, float]:
     """Median errors over all frames and over the performance, and the fractions with a pose."""
@@ -52,7 +62,8 @@ def slam_metrics(camera: dict[str, np.ndarray], gt_R_wc: np.ndarray, gt_p_wc: np
                 "slam_pos_err_p90_cm": float(np.percentile(pos[scored], 90))})
     if perf.any():
         out.update({"slam_perf_rot_err_deg": float(np.median(ang[perf])),
-                    "slam_perf_pos_err_cm": float(np.median(pos[perf]))})
+                    "slam_perf_pos_err_cm": float(np.median(pos[perf])),
+                    "slam_perf_orient_err_deg": float(np.median(orientation_errors(camera["R_wc"], gt_R_wc, scored)[perf]))})
     return out
 
 
