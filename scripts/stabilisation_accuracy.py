@@ -60,7 +60,7 @@ def score(clip: Path, out: Path, seed: int) -> dict:
     vertical = json.loads((stabilised / "calibration.json").read_text())["camera"].get("vertical_vs_grav", {})
     metrics = {name: evaluate_take(take) for name, take in
                (("plain", plain), ("corrected", stabilised), ("uncorrected", uncorrected))}
-    errors = {name: m["head_rot_err_deg"] for name, m in metrics.items()}
+    errors = {name: m.get("head_rot_err_deg") for name, m in metrics.items()}
     with np.load(stabilised / "gt.npz") as gt:
         turned = np.degrees(rot.matrix_angle(gt["image_from_body"], np.eye(3)))[int(gt["performance_start"]):]
     return {"clip": clip.stem, "seed": seed, "iori_median_deg": record["iori_median_deg"],
@@ -69,7 +69,8 @@ def score(clip: Path, out: Path, seed: int) -> dict:
             "check_error_deg": check.get("error_deg"), "check_runner_up_deg": check.get("runner_up_deg"),
             "vertical_vs_grav_deg": vertical.get("median_deg"),
             **{f"head_rot_{name}_deg": value for name, value in errors.items()},
-            **{f"camera_orient_{name}_deg": m["slam_perf_orient_err_deg"] for name, m in metrics.items()},
+            **{f"camera_orient_{name}_deg": m.get("slam_perf_orient_err_deg") for name, m in metrics.items()},
+            "slam_segments": {name: m["slam_segments"] for name, m in metrics.items()},
             "corrected_minus_plain_deg": errors["corrected"] - errors["plain"]}
 
 

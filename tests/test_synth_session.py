@@ -144,3 +144,19 @@ def test_not_a_take_folder_is_left_alone(tmp_path):
     with pytest.raises(InputError, match="not a take folder"):
         synthesise(DEMO_BVH, tmp_path)
     assert (tmp_path / "keep.txt").read_text() == "my notes"
+
+
+def test_a_performance_turned_to_fit_the_room_is_turned_into_smoothly(demo_clip):
+    """Long walks are turned to fit the room; the performer turns during the blend, never in one frame."""
+    from mee_addon.retarget import retarget
+    from mee_addon.synth.session import _turn_about
+
+    session = proto.build_session(retarget(demo_clip), np.random.default_rng(0))
+    turned = _turn_about(session.motion, session.performance_start, np.radians(150.0))
+    _, rots = turned.global_transforms()
+    head = turned.skeleton.index("head")
+    rate = np.degrees(rot.matrix_angle(rots[:-1, head], rots[1:, head])) * turned.fps
+    assert rate.max() < 300.0  # deg/s: a brisk turn on the spot, not a jump
+    start = session.performance_start
+    heading = np.degrees(rot.matrix_angle(rots[start:, 0], session.motion.global_transforms()[1][start:, 0]))
+    np.testing.assert_allclose(heading, 150.0, atol=0.01)  # the performance itself is turned whole

@@ -41,15 +41,19 @@ MAX_ROOM_GROWTH_M = 12
 
 
 def _turn_about(motion: Motion, start: int, angle: float) -> Motion:
-    """The frames from ``start`` on turned by ``angle`` about the vertical through frame ``start``."""
+    """The performance from frame ``start`` on turned by ``angle`` about the vertical through
+    that frame's root. The performer turns on the spot during the blend into it: a turn all
+    at once at ``start`` would be a jump no head can make, and breaks camera tracking."""
     from .. import rotations as rot
 
-    turn = rot.axis_rotation_matrix("Z", angle)
+    b0, b1 = proto.SEGMENTS["blend"]
+    share = proto.ramp(np.arange(motion.num_frames) / motion.fps, b0, b1)
+    share[start:] = 1.0
+    turns = rot.axis_rotation_matrix("Z", angle * share)
     quats = motion.local_rotations.copy()
-    quats[start:, 0] = rot.quat_multiply(rot.matrix_to_quat(turn), quats[start:, 0])
+    quats[:, 0] = rot.quat_multiply(rot.matrix_to_quat(turns), quats[:, 0])
     pivot = motion.root_translation[start] * [1.0, 1.0, 0.0]
-    trans = motion.root_translation.copy()
-    trans[start:] = (trans[start:] - pivot) @ turn.T + pivot
+    trans = np.einsum("tij,tj->ti", turns, motion.root_translation - pivot) + pivot
     return Motion(motion.skeleton, motion.fps, trans, rot.quat_continuous(quats))
 
 
