@@ -93,7 +93,7 @@ def test_video_has_every_frame_and_matches_a_rerender_from_ground_truth(take):
     info = probe_video(take["dir"] / "head.mp4")
     assert info.frames == len(gt["time_s"]) and info.fps == pytest.approx(30.0)
     assert (info.width, info.height) == tuple(gt["image_size"])
-    room = Room.generate(int(gt["room_seed"]), size=tuple(gt["room_size"]))
+    room = Room.generate(int(gt["room_seed"]), size=tuple(gt["room_size"])).turned(float(gt["room_yaw"]))
     capsules = _arm_capsules(gt["joint_positions"], tuple(str(n) for n in gt["names"]))
     swing_top = int((proto.SEGMENTS["swing"][0] + 0.8) * 30)
     wanted = {30, 400, swing_top, info.frames - 1}
@@ -146,17 +146,24 @@ def test_not_a_take_folder_is_left_alone(tmp_path):
     assert (tmp_path / "keep.txt").read_text() == "my notes"
 
 
-def test_a_performance_turned_to_fit_the_room_is_turned_into_smoothly(demo_clip):
-    """Long walks are turned to fit the room; the performer turns during the blend, never in one frame."""
-    from mee_addon.retarget import retarget
-    from mee_addon.synth.session import _turn_about
+def test_a_long_walk_gets_a_turned_room_not_a_turned_performer():
+    """Turning the performer to fit the room would make them spin on the spot (or jump)."""
+    from mee_addon.bench import looped_demo_motion
+    from mee_addon.synth.session import CLEARANCE_M, fit_in_room
 
-    session = proto.build_session(retarget(demo_clip), np.random.default_rng(0))
-    turned = _turn_about(session.motion, session.performance_start, np.radians(150.0))
-    _, rots = turned.global_transforms()
-    head = turned.skeleton.index("head")
-    rate = np.degrees(rot.matrix_angle(rots[:-1, head], rots[1:, head])) * turned.fps
-    assert rate.max() < 300.0  # deg/s: a brisk turn on the spot, not a jump
-    start = session.performance_start
-    heading = np.degrees(rot.matrix_angle(rots[start:, 0], session.motion.global_transforms()[1][start:, 0]))
-    np.testing.assert_allclose(heading, 150.0, atol=0.01)  # the performance itself is turned whole
+    motion = proto.place_clip(looped_demo_motion(40.0))
+    room = fit_in_room(proto.Session(motion, 0), 0, "walk")
+    assert room.yaw != 0.0  # this walk does not fit the room's own axes
+    inside = room.in_room_axes(motion.root_translation[:, :2])
+    assert np.all(np.abs(inside) < room.size[:2] / 2 - CLEARANCE_M)
+    turned_back = room.turned(0.0)
+    np.testing.assert_allclose(turned_back.corners, Room.generate(0, size=tuple(room.size)).corners, atol=1e-9)
+
+
+def test_the_performance_is_the_clip_as_recorded(take, demo_clip):
+    from mee_addon.retarget import retarget
+
+    gt = take["gt"]
+    start = int(gt["performance_start"])
+    clip = proto.place_clip(retarget(demo_clip).slice(0, int(CLIP_SECONDS * 30)))
+    np.testing.assert_allclose(gt["root_translation"][start:], clip.root_translation, atol=1e-9)

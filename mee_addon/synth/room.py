@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from .. import rotations as rot
+
 ROOM_SIZE_M = (8.0, 7.0, 2.8)
 FREE_HALF_M = 1.75  # furniture stays outside the square |x|, |y| < FREE_HALF_M
 TEXEL_M = 0.01
@@ -81,6 +83,10 @@ class Box:
 class Room:
     """The room a take is recorded in: shell surfaces first, then posters, then furniture.
 
+    ``yaw`` turns the whole room about the vertical through the origin (radians), so a
+    performance that travels far can be given clear floor without turning the performer;
+    ``size`` and ``boxes`` are in the room's own, unturned axes.
+
     ``corners``, ``normals``, ``kinds``, ``origins`` and ``edges`` (S, 2, 3) stack the surfaces'
     geometry so the renderer can cull all of them per frame in a few array operations.
     """
@@ -90,6 +96,7 @@ class Room:
     size: np.ndarray
     surfaces: tuple[Surface, ...]
     boxes: tuple[Box, ...]
+    yaw: float = 0.0
     corners: np.ndarray = field(init=False, repr=False)
     normals: np.ndarray = field(init=False, repr=False)
     kinds: np.ndarray = field(init=False, repr=False)
@@ -124,6 +131,18 @@ class Room:
             for name, kind, origin, u, v in rects
         )
         return cls(seed, textured, size, surfaces, boxes)
+
+    def turned(self, yaw: float) -> Room:
+        """The same room with its ``yaw`` set: the surfaces turned, the textures reused."""
+        turn = rot.axis_rotation_matrix("Z", yaw - self.yaw)
+        surfaces = tuple(Surface(s.name, s.kind, turn @ s.origin, turn @ s.edge_u, turn @ s.edge_v, s.mips)
+                         for s in self.surfaces)
+        return Room(self.seed, self.textured, self.size, surfaces, self.boxes, yaw)
+
+    def in_room_axes(self, xy: np.ndarray) -> np.ndarray:
+        """World (x, y) points in the room's own axes, where ``size`` and ``boxes`` apply."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return xy @ np.array([[c, -s], [s, c]])
 
     @property
     def texture_bytes(self) -> int:

@@ -20,7 +20,7 @@ import numpy as np
 from .. import atomic
 from ..bvh import read_bvh
 from ..errors import InputError
-from ..motion import Motion, resample_motion
+from ..motion import resample_motion
 from ..progress import Report, silent
 from ..retarget import retarget
 from ..take import write_take
@@ -40,24 +40,8 @@ CLEARANCE_M = 0.6
 MAX_ROOM_GROWTH_M = 12
 
 
-def _turn_about(motion: Motion, start: int, angle: float) -> Motion:
-    """The performance from frame ``start`` on turned by ``angle`` about the vertical through
-    that frame's root. The performer turns on the spot during the blend into it: a turn all
-    at once at ``start`` would be a jump no head can make, and breaks camera tracking."""
-    from .. import rotations as rot
-
-    b0, b1 = proto.SEGMENTS["blend"]
-    share = proto.ramp(np.arange(motion.num_frames) / motion.fps, b0, b1)
-    share[start:] = 1.0
-    turns = rot.axis_rotation_matrix("Z", angle * share)
-    quats = motion.local_rotations.copy()
-    quats[:, 0] = rot.quat_multiply(rot.matrix_to_quat(turns), quats[:, 0])
-    pivot = motion.root_translation[start] * [1.0, 1.0, 0.0]
-    trans = np.einsum("tij,tj->ti", turns, motion.root_translation - pivot) + pivot
-    return Motion(motion.skeleton, motion.fps, trans, rot.quat_continuous(quats))
-
-
 def _fits(path_xy: np.ndarray, room: Room) -> bool:
+    path_xy = room.in_room_axes(path_xy)
     half = room.size[:2] / 2 - CLEARANCE_M
     if np.any(np.abs(path_xy) > half):
         return False
@@ -68,17 +52,18 @@ def _fits(path_xy: np.ndarray, room: Room) -> bool:
     return True
 
 
-def fit_in_room(session: proto.Session, seed: int, bvh: str) -> tuple[proto.Session, Room]:
-    """A room of the seed's layout and a turn of the performance about its start that keep
-    the performer clear of walls and furniture; rooms grow a metre at a time for long walks."""
+def fit_in_room(session: proto.Session, seed: int, bvh: str) -> Room:
+    """A room of the seed's layout, turned about the board so that the performance keeps clear
+    of walls and furniture; rooms grow a metre at a time for long walks. The room turns, not
+    the performer: the performance follows the protocol as it was recorded, without a spin."""
     width, depth, height = ROOM_SIZE_M
+    path = session.motion.root_translation[session.performance_start:, :2]
     for grow in range(MAX_ROOM_GROWTH_M + 1):
         room = Room.generate(seed, size=(width + grow, depth + grow, height))
         for angle in np.radians(np.r_[0:360:15]):
-            turned = _turn_about(session.motion, session.performance_start, angle)
-            if _fits(turned.root_translation[session.performance_start:, :2], room):
-                return proto.Session(turned, session.performance_start), room
-    travel = np.ptp(session.motion.root_translation[session.performance_start:, :2], axis=0)
+            if _fits(path, turned := room.turned(float(angle))):
+                return turned
+    travel = np.ptp(path, axis=0)
     raise InputError(
         bvh,
         f"the clip travels {travel[0]:.1f} m x {travel[1]:.1f} m, more than a synthetic room of up to "
@@ -112,7 +97,8 @@ def synthesise(bvh: str | os.PathLike, out: str | os.PathLike, seed: int = 0, re
     stabilise.check_mode(stabilisation)
     rng = np.random.default_rng(seed)
     clip = resample_motion(retarget(read_bvh(bvh)), proto.FPS)
-    session, room = fit_in_room(proto.build_session(clip, rng), seed, str(bvh))
+    session = proto.build_session(clip, rng)
+    room = fit_in_room(session, seed, str(bvh))
     motion = session.motion
     times = session.times
     pos, rots = motion.global_transforms()
@@ -181,7 +167,7 @@ def _write_ground_truth(path, session, pos, rots, camera, K, board_origin, truth
         image_R_wc=image.R_wc_image, image_from_body=image.image_from_body,
         image_size=np.array(IMAGE_SIZE), board_origin=board_origin, mark_R_wc=mark_R, mark_p_wc=mark_p,
         segment_names=np.array(list(proto.SEGMENTS)), segment_times=np.array(list(proto.SEGMENTS.values())),
-        room_seed=np.array(room.seed), room_size=room.size, **per_watch,
+        room_seed=np.array(room.seed), room_size=room.size, room_yaw=np.array(room.yaw), **per_watch,
     )
 
 

@@ -34,9 +34,10 @@ def render_demo_clip(out: str | os.PathLike, seconds: float, seed: int = 0, text
     """Render ``seconds`` of the walk (from ``skip_s`` into it) to the MP4 ``out``, stabilised
     as ``stabilisation`` (``synth.stabilise.MODES``) says."""
     motion = proto.place_clip(looped_demo_motion(skip_s + seconds))
-    session, room = fit_in_room(proto.Session(motion, 0), seed, "bundled walk")
+    session = proto.Session(motion, 0)
+    room = fit_in_room(session, seed, "bundled walk")
     if not textured:
-        room = Room.generate(seed, textured=False, size=tuple(room.size))
+        room = Room.generate(seed, textured=False, size=tuple(room.size)).turned(room.yaw)
     first = int(round(skip_s * motion.fps))
     pos, rots = session.motion.global_transforms()
     head = motion.skeleton.index("head")
