@@ -127,8 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="the take folder to write (replaced if it is a take)")
     p.add_argument("--seed", type=int, default=0, help="random seed: room, mounting, clocks, noise (default 0)")
     p.add_argument("--stabilisation", default="off",
-                   help="electronic stabilisation of the head video: off (default); hypersmooth (with the IORI, CORI "
-                   "and GRAV telemetry a GoPro writes); unrecorded (stabilised, but no IORI, as in a re-encoded file)")
+                   help="electronic stabilisation of the head video: off (default, no telemetry); hypersmooth-off (a GoPro with "
+                   "HyperSmooth off: IORI, CORI, GRAV); hypersmooth (stabilised, with the IORI, CORI and GRAV a GoPro "
+                   "writes); unrecorded (stabilised, but no IORI, as in a re-encoded file)")
     p.set_defaults(run=_synth)
 
     p = sub.add_parser("run", help="run the pipeline on a take folder: every stage, or those named")

@@ -65,7 +65,9 @@ def _draw_calibration(layout, folder: Path) -> None:
         layout.label(text=finding["message"], icon="ERROR" if finding["severity"] == "error" else "INFO")
     vertical = calibration.get("camera", {}).get("vertical_vs_grav")
     if vertical:
-        layout.label(text=f"Vertical vs the camera's gravity sensor: {vertical['median_deg']:.1f}°", icon="EMPTY_SINGLE_ARROW")
+        levelled = vertical.get("levelled_by_grav") or {}
+        done = f"levelled by it ({levelled['tilt_deg']:.2f}° off before), " if levelled.get("applied") else ""
+        layout.label(text=f"Camera gravity sensor: {done}{vertical['median_deg']:.2f}° from the vertical", icon="EMPTY_SINGLE_ARROW")
     col = layout.column(align=True)
     for name, seg in calibration.get("segments", {}).items():
         hand = "set by hand" if seg["source"] != "detected" else f"detected, {seg['confidence']:.0%}"

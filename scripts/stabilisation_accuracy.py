@@ -2,9 +2,9 @@
 
     PYTHONPATH=. .venv/bin/python scripts/stabilisation_accuracy.py CLIP.bvh [CLIP.bvh ...] --out DIR [--seed N]
 
-Each clip becomes two synthetic takes with the same seed (room, watches, clocks): one filmed
-without stabilisation, one with HyperSmooth's smoothed virtual camera and the IORI, CORI and
-GRAV a GoPro writes. Both go through import, SLAM and calibration; the stabilised one is
+Each clip becomes two synthetic takes with the same seed (room, watches, clocks), both with
+the IORI, CORI and GRAV a GoPro writes (so GRAV levels both alignments alike): one filmed
+with HyperSmooth off, one with its smoothed virtual camera. Both go through import, SLAM and calibration; the stabilised one is
 calibrated a second time with the image's orientation taken for the body's (what happens
 without the correction). Prints one JSON line per clip, then a Markdown table: head-rotation
 errors after calibration, and camera-body orientation errors of the trajectory alone (after
@@ -50,7 +50,7 @@ def _uncorrected(stabilised: Path, out: Path) -> Path:
 
 def score(clip: Path, out: Path, seed: int) -> dict:
     plain, stabilised = out / f"{clip.stem}_plain", out / f"{clip.stem}_hypersmooth"
-    synthesise(clip, plain, seed=seed)
+    synthesise(clip, plain, seed=seed, stabilisation="hypersmooth-off")
     synthesise(clip, stabilised, seed=seed, stabilisation="hypersmooth")
     _through_calibration(plain)
     _through_calibration(stabilised)

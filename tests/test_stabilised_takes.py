@@ -1,7 +1,8 @@
 """Stabilised synthetic takes end to end: the telemetry GoPro would write, read back, and undone.
 
-The stabilised take is the shared short take's twin (same clip, seed, room, watches), only
-rendered from HyperSmooth's smoothed virtual camera with IORI, CORI and GRAV in the MP4.
+The twins share the short take's clip and seed (room, watches, clocks) and both carry the
+IORI, CORI and GRAV a GoPro writes: one filmed with HyperSmooth off, one from its smoothed
+virtual camera.
 """
 
 import json
@@ -17,6 +18,7 @@ from conftest import ROOT
 from mee_addon import rotations as rot
 from mee_addon.atomic import write_npz
 from mee_addon.calibration import checks
+from mee_addon.calibration.camera_alignment import Similarity, level_with_gravity
 from mee_addon.capture.frame_telemetry import telemetry_at_frames
 from mee_addon.capture.gpmf import OPENCV_FROM_GOPRO, parse_klv, walk
 from mee_addon.capture.video import inspect_video, iter_frames, probe_video, read_telemetry
@@ -93,11 +95,10 @@ def test_telemetry_on_gopro_timing_is_interpolated_onto_the_frames(tmp_path):
 
 @pytest.fixture(scope="module")
 def twins(short_take, tmp_path_factory):
-    """The shared short take and its stabilised twin, each through import, SLAM and calibration."""
+    """A take with HyperSmooth off and its stabilised twin, each through import, SLAM and calibration."""
     folder = tmp_path_factory.mktemp("twins")
-    plain = folder / "plain"
-    shutil.copytree(short_take["dir"], plain)
-    stabilised = folder / "stabilised"
+    plain, stabilised = folder / "plain", folder / "stabilised"
+    synthesise(short_take["dir"].parent / "short.bvh", plain, seed=3, stabilisation="hypersmooth-off")
     synthesise(short_take["dir"].parent / "short.bvh", stabilised, seed=3, stabilisation="hypersmooth")
     for take in (plain, stabilised):
         for stage in ("import", "slam", "calibrate"):
@@ -127,23 +128,54 @@ def test_the_slam_stage_records_how_the_convention_was_checked(twins):
     assert check["angle_error_deg"]["cori alone"] > check["angle_error_deg"][check["convention"]]
     assert "warning" not in record
     plain = json.loads((twins["dir"] / "plain" / "stage_slam.json").read_text())["stabilisation"]
-    assert plain == {"stabilised": None, "corrected": False, "reason": "the video has no IORI"}
+    assert plain["stabilised"] is False and plain["corrected"] is False and plain["iori_max_deg"] < 0.01
+    assert plain["reason"] == "IORI stays at identity: the picture was not turned"
 
 
-def test_grav_confirms_the_aligned_vertical(twins):
+def test_grav_levels_and_confirms_the_aligned_vertical(twins):
     calibration = json.loads((twins["dir"] / "stabilised" / "calibration.json").read_text())
     vertical = calibration["camera"]["vertical_vs_grav"]
-    assert vertical["median_deg"] < 1.0 and vertical["grav_points"] == "down"
+    assert vertical["median_deg"] < 0.1 and vertical["grav_points"] == "down"  # levelled, so GRAV agrees
+    levelled = vertical["levelled_by_grav"]
+    assert levelled["applied"] and 0.0 < levelled["tilt_deg"] < 1.0  # what the four marks alone left
     assert not [f for f in calibration["findings"] if f["code"] == "vertical_disagrees_with_grav"]
-    assert "vertical_vs_grav" not in json.loads((twins["dir"] / "plain" / "calibration.json").read_text())["camera"]
+    assert json.loads((twins["dir"] / "plain" / "calibration.json").read_text())["camera"]["vertical_vs_grav"]["median_deg"] < 0.1
+
+
+def test_a_take_without_telemetry_is_not_levelled(short_take, tmp_path):
+    take = tmp_path / "take"
+    shutil.copytree(short_take["dir"], take)
+    for stage in ("import", "slam", "calibrate"):
+        STAGES[stage](take, QUIET)
+    assert "vertical_vs_grav" not in json.loads((take / "calibration.json").read_text())["camera"]
+    record = json.loads((take / "stage_slam.json").read_text())["stabilisation"]
+    assert record == {"stabilised": None, "corrected": False, "reason": "the video has no IORI"}
+
+
+def test_levelling_turns_only_the_tilt_about_the_marks():
+    rng = np.random.default_rng(3)
+    R_slam = rot.quat_to_matrix(rot.axis_angle_to_quat(rng.normal(scale=0.3, size=(40, 3))))
+    truth = Similarity(2.0, rot.axis_rotation_matrix("Z", 0.8), np.array([0.1, 0.2, 0.7]))
+    grav = np.einsum("tji,j->ti", truth.rotations(R_slam), [0.0, 0.0, -1.0])  # what the camera's sensor reads
+    tilted = Similarity(truth.scale, rot.axis_rotation_matrix("X", np.radians(1.5)) @ truth.R, truth.t)
+    pivot = np.array([0.0, 0.0, 0.75])
+    levelled, tilt = level_with_gravity(tilted, R_slam, grav, pivot)
+    assert tilt == pytest.approx(1.5, abs=1e-6)
+    down = np.einsum("tij,tj->ti", levelled.rotations(R_slam), grav)
+    assert np.degrees(np.arccos(np.clip(-down[:, 2], -1, 1))).max() < 1e-4
+    heading = rot.matrix_to_euler(levelled.R, "ZYX")[0]
+    assert heading == pytest.approx(0.8, abs=0.02)  # gravity leaves the heading alone
+    far_off, tilt = level_with_gravity(Similarity(1.0, rot.axis_rotation_matrix("X", np.radians(8.0)), np.zeros(3)),
+                                       R_slam, grav, pivot)
+    assert tilt > 3.0 and np.allclose(far_off.R, rot.axis_rotation_matrix("X", np.radians(8.0)))
 
 
 def test_a_tilted_alignment_is_reported_in_degrees():
     rng = np.random.default_rng(2)
     R_wc = rot.quat_to_matrix(rot.axis_angle_to_quat(rng.normal(scale=0.3, size=(50, 3))))
     tilt = rot.axis_rotation_matrix("X", np.radians(4.0))
-    grav = np.einsum("tji,j->ti", tilt @ R_wc, [0.0, 0.0, -1.0]) @ OPENCV_FROM_GOPRO
-    summary, findings = checks.vertical_against_gravity(R_wc, grav, OPENCV_FROM_GOPRO, np.ones(50, bool))
+    grav = np.einsum("tji,j->ti", tilt @ R_wc, [0.0, 0.0, -1.0])
+    summary, findings = checks.vertical_against_gravity(R_wc, grav, np.ones(50, bool))
     assert summary["median_deg"] == pytest.approx(4.0, abs=0.01)
     assert [f.code for f in findings] == ["vertical_disagrees_with_grav"] and "4.0 degrees" in findings[0].message
 

@@ -27,7 +27,7 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation, Slerp
 
 from ..errors import InputError
-from ..rotations import kabsch
+from ..rotations import kabsch, rotation_between
 from .segments import Segment
 
 #: Camera frames SLAM solved or interpolated (status 2 and 1); 0 is lost.
@@ -103,6 +103,32 @@ class Similarity:
 
     def to_json(self) -> dict:
         return {"scale": self.scale, "R": self.R.tolist(), "t": self.t.tolist()}
+
+
+#: GRAV levels the alignment only where it disagrees by less than this (degrees): more means
+#: its axes or the placements are wrong, which a finding says instead.
+GRAV_LEVEL_MAX_DEG = 3.0
+
+
+def level_with_gravity(world_from_slam: Similarity, R_slam: np.ndarray, grav_cv: np.ndarray,
+                       pivot: np.ndarray) -> tuple[Similarity, float]:
+    """The alignment tilted about ``pivot`` so that the camera's own gravity sensor points
+    straight down, and by how much it was off (degrees).
+
+    Four marks a few tens of centimetres apart fix the alignment's tilt only to a few tenths
+    of a degree, which a long walk turns into centimetres; GRAV (``grav_cv``, the camera's
+    gravity direction in OpenCV camera axes at the frames of ``R_slam``) averages thousands
+    of readings. Only the tilt changes: gravity says nothing about the heading. GoPro does not
+    document GRAV's sign, so it is taken as the data says. Beyond GRAV_LEVEL_MAX_DEG the
+    alignment is returned as it was.
+    """
+    down = np.einsum("tij,tj->ti", world_from_slam.rotations(R_slam), grav_cv).mean(axis=0)
+    down = down / np.linalg.norm(down) * (1.0 if down[2] <= 0 else -1.0)
+    tilt = float(np.degrees(np.arccos(np.clip(-down[2], -1.0, 1.0))))
+    if tilt > GRAV_LEVEL_MAX_DEG:
+        return world_from_slam, tilt
+    level = rotation_between(down, np.array([0.0, 0.0, -1.0]))
+    return Similarity(world_from_slam.scale, level @ world_from_slam.R, level @ (world_from_slam.t - pivot) + pivot), tilt
 
 
 @dataclass(frozen=True)

@@ -133,18 +133,15 @@ def low_confidence(segments: dict[str, Segment], threshold: float = 0.5) -> list
 
 
 
-def vertical_against_gravity(R_wc: np.ndarray, grav: np.ndarray, axes: np.ndarray,
-                             usable: np.ndarray) -> tuple[dict, list[Finding]]:
+def vertical_against_gravity(R_wc: np.ndarray, grav_cv: np.ndarray, usable: np.ndarray) -> tuple[dict, list[Finding]]:
     """How far the aligned world's down (-z, seen from the camera) is from GRAV.
 
-    ``R_wc`` are the aligned body orientations, ``grav`` the camera's gravity directions in
-    its telemetry axes and ``axes`` the OpenCV camera axes from those (as the SLAM stage
-    found them). GoPro does not document whether GRAV points down or up, so the sign the
+    ``R_wc`` are the aligned body orientations, ``grav_cv`` the camera's gravity directions in
+    OpenCV camera axes. GoPro does not document whether GRAV points down or up, so the sign the
     data agrees with is used and reported.
     """
     seen_down = np.einsum("tji,j->ti", R_wc[usable], [0.0, 0.0, -1.0])
-    grav_cv = grav[usable] @ axes.T
-    cos = np.clip(np.sum(seen_down * grav_cv, axis=1), -1.0, 1.0)
+    cos = np.clip(np.sum(seen_down * grav_cv[usable], axis=1), -1.0, 1.0)
     sign = 1.0 if np.median(cos) >= 0 else -1.0
     angles = np.degrees(np.arccos(np.clip(sign * cos, -1.0, 1.0)))
     median = float(np.median(angles))

@@ -194,6 +194,13 @@ def _camera(state: _Run, segments: dict[str, Segment], performance_start: int) -
     state.alignment_plot = ([p.p_wc for p in places], [world_from_slam.points(p.p_wc) for p in places], targets,
                           [mark + 1 for mark in used])
     R_slam, p_slam = align.track_at(track, state.times)
+    tracked = np.interp(state.times, track.time_s, track.tracked.astype(float)) > 0.5
+    grav = _camera_gravity(state, path)
+    levelled = None
+    if grav is not None and segments["still"].contains(state.times, 0.5).any():
+        still = segments["still"].contains(state.times, 0.5) & tracked
+        world_from_slam, tilt = align.level_with_gravity(world_from_slam, R_slam[still], grav[still], targets.mean(axis=0))
+        levelled = {"tilt_deg": round(tilt, 3), "applied": tilt <= align.GRAV_LEVEL_MAX_DEG}
     R_wc, p_wc = world_from_slam.rotations(R_slam), world_from_slam.points(p_slam)
     R_head_cam = align.head_in_camera_rotation(R_wc[segments["still"].contains(state.times, 0.5)])
     camera_in_head = np.asarray(rig.get("camera_in_head_m", CAMERA_IN_HEAD), dtype=np.float64)
@@ -201,23 +208,22 @@ def _camera(state: _Run, segments: dict[str, Segment], performance_start: int) -
     summary = {"source": "camera.npz", "slam_model": model, "world_from_slam": world_from_slam.to_json(), "h0_m": float(board["height_m"]),
                "placement_order": [mark + 1 for mark in used], "placement_errors_cm": (100 * errors).round(2).tolist(),
                "T_head_cam": {"R": R_head_cam.tolist(), "t": camera_in_head.tolist()}}
-    tracked = np.interp(state.times, track.time_s, track.tracked.astype(float)) > 0.5
-    vertical = _vertical_check(state, path, R_wc, tracked)
-    if vertical is not None:
-        summary["vertical_vs_grav"] = vertical
+    if grav is not None and tracked.any():
+        summary["vertical_vs_grav"], findings = checks.vertical_against_gravity(R_wc, grav, tracked)
+        summary["vertical_vs_grav"]["levelled_by_grav"] = levelled
+        state.findings += findings
     return summary, {"head_rot": head_rot, "head_pos": head_pos}
 
 
-def _vertical_check(state: _Run, camera_npz: Path, R_wc: np.ndarray, tracked: np.ndarray) -> dict | None:
-    """The alignment's vertical against the camera's GRAV, where the video carries it."""
+def _camera_gravity(state: _Run, camera_npz: Path) -> np.ndarray | None:
+    """The camera's GRAV per frame in OpenCV camera axes (as the SLAM stage read them off the
+    pixels), or None where the video carries none."""
     grav = telemetry_at_frames(state.folder / state.take["video"], len(state.times), state.fps).grav
-    if grav is None or not tracked.any():
+    if grav is None:
         return None
     with np.load(camera_npz) as camera:
         axes = camera["telemetry_axes"] if "telemetry_axes" in camera.files else default_axes()
-    summary, findings = checks.vertical_against_gravity(R_wc, grav, axes, tracked)
-    state.findings += findings
-    return summary
+    return grav @ axes.T
 
 
 def _wrists(state: _Run, syncs: dict[str, ClockSync], board: Segment, tpose: Segment):

@@ -8,9 +8,10 @@ axes, composed as GoPro documents them (``CONVENTION``: image orientation = CORI
 camera to world). That composition and the axes are what ``capture.stabilisation`` must
 find in the data again.
 
-Modes: ``off`` (no stabilisation, no telemetry), ``hypersmooth`` (stabilised, with IORI,
-CORI and GRAV), ``unrecorded`` (stabilised, settings say so, but no IORI: a re-encoded file
-or a camera that does not write it).
+Modes: ``off`` (no stabilisation, no telemetry: an older camera or another make),
+``hypersmooth-off`` (a GoPro with HyperSmooth off: IORI at identity, CORI and GRAV),
+``hypersmooth`` (stabilised, with IORI, CORI and GRAV), ``unrecorded`` (stabilised, settings
+say so, but no IORI: a re-encoded file or a camera that does not write it).
 """
 
 from __future__ import annotations
@@ -26,7 +27,9 @@ from ..errors import InputError
 from .gpmf_writer import StreamData, payloads, settings_payload
 from .mp4_telemetry import add_telemetry
 
-MODES = ("off", "hypersmooth", "unrecorded")
+MODES = ("off", "hypersmooth-off", "hypersmooth", "unrecorded")
+_STABILISING = ("hypersmooth", "unrecorded")
+_WITH_ORIENTATION = ("hypersmooth-off", "hypersmooth")
 #: How the written quaternions compose, in ``capture.stabilisation.CONVENTIONS``' names.
 CONVENTION = "cori*iori"
 #: Gaussian window of the virtual camera (seconds): HyperSmooth removes the steps' shake and
@@ -34,8 +37,9 @@ CONVENTION = "cori*iori"
 SMOOTHING_S = 0.35
 #: The most the image may turn against the body before the crop runs out (degrees).
 MAX_TURN_DEG = 20.0
-#: The settings a stabilising camera writes in moov/udta/GPMF.
+#: The settings a GoPro writes in moov/udta/GPMF, stabilising or not.
 SETTINGS = {"EISA": "HS High"}
+SETTINGS_OFF = {"EISA": "N"}
 
 
 @dataclass(frozen=True)
@@ -52,7 +56,7 @@ def check_mode(mode: str) -> None:
 def stabilised_camera(R_wc_body: np.ndarray, fps: float, mode: str) -> Stabilised:
     """The camera the picture is rendered from in ``mode``: the body's own when off."""
     check_mode(mode)
-    if mode == "off":
+    if mode not in _STABILISING:
         return Stabilised(R_wc_body, np.broadcast_to(np.eye(3), R_wc_body.shape).copy())
     return smoothed_camera(R_wc_body, fps)
 
@@ -91,10 +95,11 @@ def telemetry(R_wc_body: np.ndarray, image_from_body: np.ndarray) -> list[Stream
 
 def write_telemetry(video: str | os.PathLike, mode: str, R_wc_body: np.ndarray, image_from_body: np.ndarray,
                     fps: float) -> None:
-    """What a stabilising camera adds to its file: settings always, IORI/CORI/GRAV when it records them."""
+    """What a GoPro adds to its file in ``mode``: settings, and IORI/CORI/GRAV where it records them."""
     if mode == "off":
         return
     per_payload = max(int(round(fps)), 1)  # GoPro writes a payload about every second
-    chunks = payloads(telemetry(R_wc_body, image_from_body), per_payload) if mode == "hypersmooth" else []
+    chunks = payloads(telemetry(R_wc_body, image_from_body), per_payload) if mode in _WITH_ORIENTATION else []
     counts = [min(per_payload, len(R_wc_body) - k * per_payload) for k in range(len(chunks))]
-    add_telemetry(video, chunks, [int(round(1000 * n / fps)) for n in counts], settings_payload(SETTINGS))
+    settings = SETTINGS if mode in _STABILISING else SETTINGS_OFF
+    add_telemetry(video, chunks, [int(round(1000 * n / fps)) for n in counts], settings_payload(settings))
