@@ -66,7 +66,7 @@ def score(clip: Path, out: Path, seed: int) -> dict:
     return {"clip": clip.stem, "seed": seed, "iori_median_deg": record["iori_median_deg"],
             "iori_perf_median_deg": float(np.median(turned)), "iori_max_deg": record["iori_max_deg"],
             "convention": record.get("convention"), "decisive": check.get("decisive"),
-            "check_error_deg": check.get("error_deg"), "check_runner_up_deg": check.get("runner_up_deg"),
+            "check_error_deg": check.get("error_deg"), "check_runner_up_deg": min(check.get("axes_runner_up_deg", np.inf), check.get("reading_runner_up_deg", np.inf)),
             "vertical_vs_grav_deg": vertical.get("median_deg"),
             **{f"head_rot_{name}_deg": value for name, value in errors.items()},
             **{f"camera_orient_{name}_deg": m.get("slam_perf_orient_err_deg") for name, m in metrics.items()},

@@ -74,6 +74,16 @@ def test_a_head_that_hardly_turns_is_not_decisive():
     assert not check_convention(solved, body, turn, _pairs()).decisive
 
 
+def test_with_stabilisation_off_the_axes_are_still_found_and_the_readings_tie():
+    rng = np.random.default_rng(8)
+    body = _wandering(rng, 40.0)
+    still = np.tile([0.0, 0.0, 0.0, 1.0], (FRAMES, 1))  # IORI of a GoPro with HyperSmooth off
+    solved = _solved(body, AXES_CANDIDATES[5], rng)
+    check = check_convention(solved, body, still, _pairs())
+    np.testing.assert_array_equal(check.axes, AXES_CANDIDATES[5])
+    assert check.axes_decisive and not check.decisive  # cori*iori and cori*iori^-1 undo the same nothing
+
+
 def test_pairs_stay_inside_one_set_of_coordinates():
     usable = np.ones(90, bool)
     usable[40] = False

@@ -130,6 +130,9 @@ def test_the_slam_stage_records_how_the_convention_was_checked(twins):
     plain = json.loads((twins["dir"] / "plain" / "stage_slam.json").read_text())["stabilisation"]
     assert plain["stabilised"] is False and plain["corrected"] is False and plain["iori_max_deg"] < 0.01
     assert plain["reason"] == "IORI stays at identity: the picture was not turned"
+    # Nothing to undo, but the axes are still read off the pixels (from CORI) for GRAV.
+    assert plain["checked_against_pixels"]["axes_opencv_from_quaternion"] == OPENCV_FROM_GOPRO.astype(int).tolist()
+    assert plain["checked_against_pixels"]["axes_decisive"]
 
 
 def test_grav_levels_and_confirms_the_aligned_vertical(twins):

@@ -86,16 +86,24 @@ class ConventionCheck:
     best: str
     axes: np.ndarray  # (3, 3) OpenCV camera axes from the quaternions' axes
     error_deg: float  # whole relative rotations, best reading and axes
-    runner_up_deg: float  # the same for the next best reading-and-axes pair
+    axes_runner_up_deg: float  # the best with other axes (any reading)
+    reading_runner_up_deg: float  # the best other reading with these axes
     angle_error_deg: dict[str, float]  # rotation angles only, by reading, and for CORI alone
 
     @property
+    def axes_decisive(self) -> bool:
+        return self.axes_runner_up_deg > DECISIVE_RATIO * self.error_deg
+
+    @property
     def decisive(self) -> bool:
-        return self.runner_up_deg > DECISIVE_RATIO * self.error_deg
+        """Axes and reading both stand out. (With IORI at identity two readings tie, and
+        rightly: they undo the same nothing.)"""
+        return self.axes_decisive and self.reading_runner_up_deg > DECISIVE_RATIO * self.error_deg
 
     def to_json(self) -> dict:
         return {"convention": self.best, "axes_opencv_from_quaternion": self.axes.astype(int).tolist(),
-                "error_deg": round(self.error_deg, 3), "runner_up_deg": round(self.runner_up_deg, 3),
+                "error_deg": round(self.error_deg, 3), "axes_runner_up_deg": round(self.axes_runner_up_deg, 3),
+                "reading_runner_up_deg": round(self.reading_runner_up_deg, 3), "axes_decisive": self.axes_decisive,
                 "decisive": self.decisive, "angle_error_deg": {k: round(v, 3) for k, v in self.angle_error_deg.items()}}
 
 
@@ -129,8 +137,10 @@ def check_convention(solved: np.ndarray, cori: np.ndarray, iori: np.ndarray, pai
             scored.append((error, name, number))
     angle_errors["cori alone"] = _median_angle_gap(_relative(cori, pairs), seen)
     scored.sort()
-    (error, best, number), runner_up = scored[0], scored[1][0]
-    return ConventionCheck(best, AXES_CANDIDATES[number], error, runner_up, angle_errors)
+    error, best, number = scored[0]
+    axes_runner_up = next(e for e, _, n in scored if n != number)
+    reading_runner_up = next(e for e, name, n in scored if n == number and name != best)
+    return ConventionCheck(best, AXES_CANDIDATES[number], error, axes_runner_up, reading_runner_up, angle_errors)
 
 
 def comparison_pairs(usable: np.ndarray, segment: np.ndarray, fps: float) -> np.ndarray:

@@ -196,13 +196,14 @@ def _camera(state: _Run, segments: dict[str, Segment], performance_start: int) -
     R_slam, p_slam = align.track_at(track, state.times)
     tracked = np.interp(state.times, track.time_s, track.tracked.astype(float)) > 0.5
     grav = _camera_gravity(state, path)
+    in_still = segments["still"].contains(state.times, 0.5)
     levelled = None
-    if grav is not None and segments["still"].contains(state.times, 0.5).any():
-        still = segments["still"].contains(state.times, 0.5) & tracked
+    if grav is not None and (in_still & tracked).any():
+        still = in_still & tracked
         world_from_slam, tilt = align.level_with_gravity(world_from_slam, R_slam[still], grav[still], targets.mean(axis=0))
         levelled = {"tilt_deg": round(tilt, 3), "applied": tilt <= align.GRAV_LEVEL_MAX_DEG}
     R_wc, p_wc = world_from_slam.rotations(R_slam), world_from_slam.points(p_slam)
-    R_head_cam = align.head_in_camera_rotation(R_wc[segments["still"].contains(state.times, 0.5)])
+    R_head_cam = align.head_in_camera_rotation(R_wc[in_still])
     camera_in_head = np.asarray(rig.get("camera_in_head_m", CAMERA_IN_HEAD), dtype=np.float64)
     head_rot, head_pos = align.head_poses(R_wc, p_wc, R_head_cam, camera_in_head)
     summary = {"source": "camera.npz", "slam_model": model, "world_from_slam": world_from_slam.to_json(), "h0_m": float(board["height_m"]),

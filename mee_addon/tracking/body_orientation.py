@@ -38,10 +38,12 @@ def undo_stabilisation(video: str | os.PathLike, traj: Trajectory, fps: float) -
         return BodyOrientation(None, stab.default_axes(), {"corrected": False, "reason": "the video has no IORI"})
     turned = turn_angles_deg(telemetry.iori)
     record = {"iori_median_deg": round(float(np.median(turned)), 3), "iori_max_deg": round(float(turned.max()), 3)}
-    if turned.max() <= STABILISED_IORI_DEG:
-        return BodyOrientation(None, stab.default_axes(),
-                               {**record, "corrected": False, "reason": "IORI stays at identity: the picture was not turned"})
+    # Checked even when there is nothing to undo: the axes found also serve GRAV in calibration.
     convention, axes, check = _reading(traj, telemetry.cori, telemetry.iori, fps)
+    if turned.max() <= STABILISED_IORI_DEG:
+        axes = np.array(check["axes_opencv_from_quaternion"], float) if check and check["axes_decisive"] else axes
+        return BodyOrientation(None, axes, {**record, "corrected": False, "checked_against_pixels": check,
+                                            "reason": "IORI stays at identity: the picture was not turned"})
     cori = telemetry.cori if telemetry.cori is not None else np.tile([0.0, 0.0, 0.0, 1.0], (len(telemetry.iori), 1))
     turn = stab.image_from_body(cori, telemetry.iori, convention, axes)
     record.update({"corrected": True, "convention": convention, "checked_against_pixels": check})
