@@ -48,6 +48,7 @@ class VideoInfo:
     timecode_s: float | None  # the same instant in seconds since midnight, on the real clock
     stabilised: bool | None
     telemetry: dict[str, dict[str, float]]  # {stream: {"samples": n, "rate_hz": r}}
+    image_turn_deg: np.ndarray | None  # IORI's angle per sample, where the file has IORI
 
 
 @dataclass(frozen=True, eq=False)
@@ -129,6 +130,7 @@ def probe_video(path: str | os.PathLike) -> VideoInfo:
         timecode_s=timecode[1] if timecode else None,
         stabilised=gpmf.stabilisation(_settings(movie), iori),
         telemetry=telemetry,
+        image_turn_deg=gpmf.turn_angles_deg(iori) if iori is not None else None,
     )
 
 
@@ -198,7 +200,6 @@ def read_frame(path: str | os.PathLike, index: int) -> np.ndarray:
 def inspect_video(path: str | os.PathLike) -> dict:
     """The ``inspect --json`` report of a video: plain JSON types, keys as the CLI documents."""
     info = probe_video(path)
-    turn = read_telemetry(path)["IORI"].values if "IORI" in info.telemetry else None
     return {
         "frames": info.frames,
         "fps": info.fps,
@@ -209,15 +210,15 @@ def inspect_video(path: str | os.PathLike) -> dict:
         "timecode": info.timecode,
         "stabilised": info.stabilised,
         "telemetry": info.telemetry,
-        "stabilisation": _stabilisation_report(info, turn),
+        "stabilisation": _stabilisation_report(info),
     }
 
 
-def _stabilisation_report(info: VideoInfo, iori: np.ndarray | None) -> dict:
+def _stabilisation_report(info: VideoInfo) -> dict:
     """What says the picture was stabilised, and how far IORI turned it."""
-    report: dict = {"stabilised": info.stabilised, "image_turn": "IORI" if iori is not None else None}
-    if iori is not None and len(iori):
-        turned = gpmf.turn_angles_deg(iori)
+    turned = info.image_turn_deg
+    report: dict = {"stabilised": info.stabilised, "image_turn": "IORI" if turned is not None else None}
+    if turned is not None and len(turned):
         report.update(image_turn_median_deg=round(float(np.median(turned)), 3), image_turn_max_deg=round(float(turned.max()), 3))
     report["orientation_streams"] = [k for k in ("CORI", "IORI", "GRAV") if k in info.telemetry]
     return report

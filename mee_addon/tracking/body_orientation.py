@@ -39,27 +39,27 @@ def undo_stabilisation(video: str | os.PathLike, traj: Trajectory, fps: float) -
     turned = turn_angles_deg(telemetry.iori)
     record = {"iori_median_deg": round(float(np.median(turned)), 3), "iori_max_deg": round(float(turned.max()), 3)}
     # Checked even when there is nothing to undo: the axes found also serve GRAV in calibration.
-    convention, axes, check = _reading(traj, telemetry.cori, telemetry.iori, fps)
+    check = _check(traj, telemetry.cori, telemetry.iori, fps)
+    record["checked_against_pixels"] = check.to_json() if check else None
     if turned.max() <= STABILISED_IORI_DEG:
-        axes = np.array(check["axes_opencv_from_quaternion"], float) if check and check["axes_decisive"] else axes
-        return BodyOrientation(None, axes, {**record, "corrected": False, "checked_against_pixels": check,
+        axes = check.axes if check and check.axes_decisive else stab.default_axes()
+        return BodyOrientation(None, axes, {**record, "corrected": False,
                                             "reason": "IORI stays at identity: the picture was not turned"})
+    decisive = check is not None and check.decisive
+    convention, axes = (check.best, check.axes) if decisive else (stab.DEFAULT_CONVENTION, stab.default_axes())
     cori = telemetry.cori if telemetry.cori is not None else np.tile([0.0, 0.0, 0.0, 1.0], (len(telemetry.iori), 1))
     turn = stab.image_from_body(cori, telemetry.iori, convention, axes)
-    record.update({"corrected": True, "convention": convention, "checked_against_pixels": check})
-    if check is None or not check["decisive"]:
+    record.update({"corrected": True, "convention": convention})
+    if not decisive:
         record["warning"] = ("the solved rotations could not tell how GoPro's IORI is composed (too little head rotation "
                              f"or no CORI); used {stab.DEFAULT_CONVENTION} in GoPro's ACCL axes")
     return BodyOrientation(traj.R_wc @ np.swapaxes(turn, 1, 2), axes, record)
 
 
-def _reading(traj: Trajectory, cori: np.ndarray | None, iori: np.ndarray,
-             fps: float) -> tuple[str, np.ndarray, dict | None]:
-    """The convention and axes to undo IORI with, and the check's findings (None: no check)."""
+def _check(traj: Trajectory, cori: np.ndarray | None, iori: np.ndarray, fps: float) -> stab.ConventionCheck | None:
+    """What the solved frames say about CORI/IORI's reading and axes; None without CORI or
+    with too few solved frame pairs to tell."""
     pairs = stab.comparison_pairs(traj.status == SOLVED, traj.segment, fps)
     if cori is None or len(pairs) < MIN_PAIRS:
-        return stab.DEFAULT_CONVENTION, stab.default_axes(), None
-    check = stab.check_convention(rot.matrix_to_quat(traj.R_wc), cori, iori, pairs)
-    if not check.decisive:
-        return stab.DEFAULT_CONVENTION, stab.default_axes(), check.to_json()
-    return check.best, check.axes, check.to_json()
+        return None
+    return stab.check_convention(rot.matrix_to_quat(traj.R_wc), cori, iori, pairs)
