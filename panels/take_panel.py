@@ -1,4 +1,9 @@
-"""The take box of the MEE tab: what the readers found, and the job running on the take."""
+"""The take box of the MEE tab: what the readers found, and the job running on the take.
+
+What the box says is worked out by the ``*_lines`` functions as (text, icon) pairs, apart
+from the drawing, so the messages an animator reads can be checked in background Blender,
+where no panel is ever drawn.
+"""
 
 import json
 from pathlib import Path
@@ -12,23 +17,53 @@ from ..operators import jobs
 from ..operators.import_take import TAKE_PROP
 from .sidebar import MEESidebar
 
+Line = tuple[str, str]
 
-def _draw_summary(layout, folder: Path) -> None:
+
+def summary_lines(folder: Path) -> list[Line]:
+    """What the readers found: the video, each watch, and every warning they gave."""
     summary_path = folder / "import.json"
     if not summary_path.exists():
-        layout.label(text="Not imported yet", icon="INFO")
-        return
+        return [("Not imported yet", "INFO")]
     summary = json.loads(summary_path.read_text())
     video = summary["video"]
-    layout.label(text=f"Video: {video['frames']} frames, {video['fps']:.3f} fps, {video['duration_s']:.1f} s", icon="FILE_MOVIE")
-    for warning in video.get("warnings", []):
-        layout.label(text=warning, icon="ERROR")
+    lines = [(f"Video: {video['frames']} frames, {video['fps']:.3f} fps, {video['duration_s']:.1f} s", "FILE_MOVIE")]
+    lines += [(warning, "ERROR") for warning in video.get("warnings", [])]
     for side, watch in summary["watches"].items():
-        col = layout.column(align=True)
-        col.label(text=f"{side.title()} watch: {watch['rate_hz']:.1f} Hz, {watch['duration_s']:.1f} s", icon="TIME")
-        col.label(text=f"    starts {watch['first_sample_on_video_s']:+.3f} s on the video clock")
-        for warning in watch["warnings"]:
-            col.label(text=warning, icon="ERROR")
+        lines.append((f"{side.title()} watch: {watch['rate_hz']:.1f} Hz, {watch['duration_s']:.1f} s", "TIME"))
+        lines.append((f"    starts {watch['first_sample_on_video_s']:+.3f} s on the video clock", "NONE"))
+        lines += [(warning, "ERROR") for warning in watch["warnings"]]
+    return lines
+
+
+def stabilisation_lines(folder: Path) -> list[Line]:
+    """Whether the camera-tracking stage undid GoPro stabilisation, or why the head may be off."""
+    stabilisation = (read_stage(folder, "slam") or {}).get("stabilisation", {})
+    lines = []
+    if stabilisation.get("corrected"):
+        lines.append((f"Stabilisation undone with the camera's IORI (up to {stabilisation['iori_max_deg']:.1f}°)", "CON_ROTLIKE"))
+    return lines + [(warning, "ERROR") for warning in stage_warnings(folder, "slam")]
+
+
+def calibration_lines(folder: Path) -> list[Line]:
+    """The calibration's findings, the gravity sensor's verdict on the vertical, and the segments."""
+    calibration = json.loads((folder / "calibration.json").read_text())
+    lines = [("Calibration", "ORIENTATION_GIMBAL")]
+    lines += [(f["message"], "ERROR" if f["severity"] == "error" else "INFO") for f in calibration.get("findings", [])]
+    vertical = calibration.get("camera", {}).get("vertical_vs_grav")
+    if vertical:
+        levelled = vertical.get("levelled_by_grav") or {}
+        done = f"levelled by it ({levelled['tilt_deg']:.2f}° off before), " if levelled.get("applied") else ""
+        lines.append((f"Camera gravity sensor: {done}{vertical['median_deg']:.2f}° from the vertical", "EMPTY_SINGLE_ARROW"))
+    for name, seg in calibration.get("segments", {}).items():
+        hand = "set by hand" if seg["source"] != "detected" else f"detected, {seg['confidence']:.0%}"
+        lines.append((f"{name}: {seg['start_s']:.2f}-{seg['end_s']:.2f} s ({hand})", "NONE"))
+    return lines
+
+
+def _labels(layout, lines: list[Line]) -> None:
+    for text, icon in lines:
+        layout.label(text=text, icon=icon)
 
 
 #: Button labels of the stages after import, as animators know them.
@@ -47,34 +82,15 @@ def _draw_stages(layout, folder: Path, busy: bool) -> None:
         if record:
             row.label(text=f"{record['seconds']:.1f} s")
         if record and stage == "slam":
-            _draw_stabilisation(layout, folder, record.get("stabilisation", {}))
-
-
-def _draw_stabilisation(layout, folder: Path, stabilisation: dict) -> None:
-    if stabilisation.get("corrected"):
-        layout.label(text=f"Stabilisation undone with the camera's IORI (up to {stabilisation['iori_max_deg']:.1f}°)",
-                     icon="CON_ROTLIKE")
-    for warning in stage_warnings(folder, "slam"):
-        layout.label(text=warning, icon="ERROR")
+            _labels(layout, stabilisation_lines(folder))
 
 
 def _draw_calibration(layout, folder: Path) -> None:
-    calibration = json.loads((folder / "calibration.json").read_text())
-    layout.label(text="Calibration", icon="ORIENTATION_GIMBAL")
-    for finding in calibration.get("findings", []):
-        layout.label(text=finding["message"], icon="ERROR" if finding["severity"] == "error" else "INFO")
-    vertical = calibration.get("camera", {}).get("vertical_vs_grav")
-    if vertical:
-        levelled = vertical.get("levelled_by_grav") or {}
-        done = f"levelled by it ({levelled['tilt_deg']:.2f}° off before), " if levelled.get("applied") else ""
-        layout.label(text=f"Camera gravity sensor: {done}{vertical['median_deg']:.2f}° from the vertical", icon="EMPTY_SINGLE_ARROW")
-    col = layout.column(align=True)
-    for name, seg in calibration.get("segments", {}).items():
-        hand = "set by hand" if seg["source"] != "detected" else f"detected, {seg['confidence']:.0%}"
-        col.label(text=f"{name}: {seg['start_s']:.2f}-{seg['end_s']:.2f} s ({hand})")
+    _labels(layout.column(align=True), calibration_lines(folder))
     row = layout.row(align=True)
     row.operator("mee.set_segment", icon="TIME")
     row.operator("mee.swap_watches", icon="ARROW_LEFTRIGHT")
+    calibration = json.loads((folder / "calibration.json").read_text())
     for name in calibration.get("plots", []):
         image = bpy.data.images.get(name)
         if image is not None:
@@ -101,7 +117,7 @@ class MEE_PT_take(MEESidebar, bpy.types.Panel):
         ended = jobs.FINISHED.get(take)
         if job is None and ended is not None and ended.error:
             layout.label(text=ended.error, icon="ERROR")
-        _draw_summary(layout.box(), folder)
+        _labels(layout.box().column(align=True), summary_lines(folder))
         _draw_stages(layout.column(align=True), folder, busy=job is not None)
         if (folder / "calibration.json").exists():
             _draw_calibration(layout.box(), folder)

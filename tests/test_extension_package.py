@@ -72,7 +72,9 @@ def test_every_icon_the_panels_and_operators_name_exists_in_blender():
     known = {item.identifier for item in bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items}
     named = set()
     for path in [*(ROOT / "panels").glob("*.py"), *(ROOT / "operators").glob("*.py")]:
-        for expression in re.findall(r"icon=([^,)\n]+)", path.read_text()):
+        text = path.read_text()
+        for expression in re.findall(r"icon=([^,)\n]+)", text):
             named.update(re.findall(r'"([A-Z][A-Z0-9_]+)"', expression))
+        named.update(re.findall(r',\s*"([A-Z][A-Z0-9_]+)"\)', text))  # (text, icon) lines of a panel
     assert len(named) >= 10
     assert named <= known, sorted(named - known)

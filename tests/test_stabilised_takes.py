@@ -183,7 +183,24 @@ def test_a_tilted_alignment_is_reported_in_degrees():
     assert [f.code for f in findings] == ["vertical_disagrees_with_grav"] and "4.0 degrees" in findings[0].message
 
 
-def test_a_stabilised_video_without_iori_warns_in_the_cli(short_take, tmp_path):
+def _known_icons(bpy) -> set[str]:
+    return {item.identifier for item in bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items}
+
+
+def test_the_panel_says_what_was_undone_and_what_gravity_found(twins, extension):
+    import bpy
+
+    panel = extension.panels.take_panel
+    stabilised, plain = twins["dir"] / "stabilised", twins["dir"] / "plain"
+    lines = panel.stabilisation_lines(stabilised) + panel.calibration_lines(stabilised)
+    texts = [text for text, _ in lines]
+    assert any(t.startswith("Stabilisation undone with the camera's IORI (up to ") for t in texts)
+    assert any(t.startswith("Camera gravity sensor: levelled by it (") for t in texts)
+    assert {icon for _, icon in lines} <= _known_icons(bpy)
+    assert panel.stabilisation_lines(plain) == []  # nothing undone, nothing to warn about
+
+
+def test_a_stabilised_video_without_iori_warns_in_the_cli_and_the_panel(short_take, tmp_path, extension):
     take = tmp_path / "take"
     shutil.copytree(short_take["dir"], take)
     video = take / "head.mp4"
@@ -198,3 +215,9 @@ def test_a_stabilised_video_without_iori_warns_in_the_cli(short_take, tmp_path):
     assert "stabilisation (HyperSmooth) off" in done.stderr
     imported = json.loads((take / "import.json").read_text())
     assert imported["video"]["stabilised"] is True and len(imported["video"]["warnings"]) == 1
+    import bpy
+
+    shown = extension.panels.take_panel.summary_lines(take)
+    assert shown[0][0].startswith("Video: ") and shown[1] == (imported["video"]["warnings"][0], "ERROR")
+    assert shown[1][0].startswith("the camera stabilised this video but recorded no IORI")
+    assert {icon for _, icon in shown} <= _known_icons(bpy)
