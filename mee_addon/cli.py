@@ -44,7 +44,8 @@ def _inspect(args: argparse.Namespace) -> dict:
 def _synth(args: argparse.Namespace) -> dict:
     from .synth.session import synthesise
 
-    return synthesise(args.bvh, args.out, seed=args.seed, report=_reporter(args, "synth"), stabilisation=args.stabilisation)
+    return synthesise(args.bvh, args.out, seed=args.seed, report=_reporter(args, "synth"),
+                      stabilisation=args.stabilisation, fps=args.fps)
 
 
 def _run(args: argparse.Namespace) -> dict:
@@ -130,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="electronic stabilisation of the head video: off (default, no telemetry); hypersmooth-off (a GoPro with "
                    "HyperSmooth off: IORI, CORI, GRAV); hypersmooth (stabilised, with the IORI, CORI and GRAV a GoPro "
                    "writes); unrecorded (stabilised, but no IORI, as in a re-encoded file)")
+    p.add_argument("--fps", type=float, default=30.0, help="the head camera's frame rate (default 30; GoPros also film at 60)")
     p.set_defaults(run=_synth)
 
     p = sub.add_parser("run", help="run the pipeline on a take folder: every stage, or those named")

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import rotations as rot
+from .interpolation import Interpolation
 from .skeleton import Skeleton
 
 
@@ -103,9 +104,5 @@ def resample_motion(motion: Motion, fps: float) -> Motion:
     if abs(fps - motion.fps) < 1e-9:
         return motion
     times = np.arange(0.0, (motion.num_frames - 1) / motion.fps + 1e-9, 1.0 / fps)
-    src = times * motion.fps
-    lo = np.minimum(np.floor(src).astype(int), motion.num_frames - 2)
-    t = src - lo
-    trans = motion.root_translation[lo] * (1 - t[:, None]) + motion.root_translation[lo + 1] * t[:, None]
-    quats = rot.quat_slerp(motion.local_rotations[lo], motion.local_rotations[lo + 1], np.broadcast_to(t[:, None], lo.shape + (motion.skeleton.num_joints,)))
-    return Motion(motion.skeleton, fps, trans, quats)
+    at = Interpolation.between(np.arange(motion.num_frames) / motion.fps, times)
+    return Motion(motion.skeleton, fps, at.linear(motion.root_translation), at.slerp(motion.local_rotations))

@@ -13,6 +13,7 @@ from pathlib import Path
 import bpy
 from bpy.props import StringProperty
 
+from ..bl_scene.action import set_scene_timing
 from ..mee_addon.errors import InputError
 from ..mee_addon.stages import STAGES
 from ..mee_addon.take import TAKE_FILE, read_take, write_take
@@ -46,9 +47,7 @@ def show_take(context, folder: Path) -> bpy.types.MovieClip:
     scene = context.scene
     scene[TAKE_PROP] = str(folder)
     scene.active_clip = clip
-    rate = round(video["fps"])
-    scene.render.fps, scene.render.fps_base = rate, rate / video["fps"]
-    scene.frame_start, scene.frame_end = 1, video["frames"]
+    set_scene_timing(scene, video["fps"], 1, video["frames"])
     return clip
 
 

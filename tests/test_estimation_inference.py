@@ -8,17 +8,20 @@ import pytest
 
 from mee_addon.bench import looped_demo_motion
 from mee_addon.bvh import read_bvh
+from mee_addon.capture.imu_stream import smooth_acceleration
 from mee_addon.errors import InputError
 from mee_addon.estimation import dataset
 from mee_addon.estimation.evaluate import evaluate_motion
 from mee_addon.estimation.infer import Estimator, window_starts, window_weights
 from mee_addon.estimation.inputs import from_motion
 from mee_addon.evaluation import evaluate_take
+from mee_addon.interpolation import Interpolation
 from mee_addon.motion import Motion, resample_motion
 from mee_addon.motion_io import load_motion
 from mee_addon.progress import silent
 from mee_addon.retarget import retarget
 from mee_addon.stages import STAGES
+from mee_addon.synth.watches import finite_difference_acceleration
 
 #: Validation clips, never seen in training, and the bounds each must meet: a walk of dataset 2
 #: (the bulk of the split) and a walk in dataset 1's "happy" style, a style training never saw.
@@ -138,3 +141,47 @@ def test_stage_without_head_poses_says_to_run_slam(tmp_path, validation_motion):
     np.savez(take / "calibrated.npz", **kept)
     with pytest.raises(InputError, match="SLAM stage"):
         STAGES["estimate"](take, silent)
+
+
+@pytest.fixture(scope="module")
+def estimated_at_30(tmp_path_factory, validation_motion) -> dict:
+    take = tmp_path_factory.mktemp("fps") / "take30"
+    _take_from_motion(take, validation_motion)
+    STAGES["estimate"](take, silent)
+    return evaluate_take(take)
+
+
+def _take_filmed_at(folder, motion: Motion, fps: float, still_s: float = 1.0) -> int:
+    """The take of ``_take_from_motion`` filmed at ``fps``: head and wrist attitudes at the video's
+    frames, accelerations from 30 Hz watch samples, interpolated onto the frames and smoothed there
+    as the calibration stage does. Returns the number of video frames."""
+    still = int(round(still_s * motion.fps))
+    index = np.concatenate([np.zeros(still, int), np.arange(motion.num_frames)])
+    held = Motion(motion.skeleton, motion.fps, motion.root_translation[index], motion.local_rotations[index])
+    filmed = resample_motion(held, fps)
+    times = np.arange(filmed.num_frames) / fps
+    at_frames = Interpolation.between(np.arange(held.num_frames) / held.fps, times)
+    wrists = held.joint_positions()[:, list(dataset.WRISTS)].reshape(held.num_frames, -1)
+    raw = at_frames.linear(finite_difference_acceleration(wrists, held.fps))
+    s = from_motion(filmed)
+    acc = smooth_acceleration(raw, dataset.acceleration_window(fps)).reshape(-1, 2, 3)
+    start = int(round(still_s * fps))
+    folder.mkdir()
+    np.savez(folder / "calibrated.npz", time_s=times, wrist_rot=s.wrist_rot, wrist_acc=acc, head_rot=s.head_rot,
+             head_pos=s.head_pos, performance_start=start)
+    np.savez(folder / "gt.npz", joint_positions=filmed.joint_positions(), performance_start=start, fps=fps)
+    return filmed.num_frames
+
+
+@pytest.mark.parametrize("fps", [24.0, 25.0, 60.0])
+def test_a_take_at_another_frame_rate_is_estimated_on_its_own_frames(tmp_path, validation_motion, estimated_at_30, fps):
+    take = tmp_path / "take"
+    frames = _take_filmed_at(take, validation_motion, fps)
+    summary = STAGES["estimate"](take, silent)
+    assert summary["estimated_at_fps"] == dataset.FPS and summary["frames"] == frames
+    estimated = load_motion(take / "motion_est.npz")
+    assert estimated.fps == pytest.approx(fps)  # keyed on the video's frames, where Blender shows them
+    metrics = evaluate_take(take)
+    # Measured: within 0.02 cm of the same take filmed at 30 fps, at all three rates.
+    assert abs(metrics["mpjpe_cm"] - estimated_at_30["mpjpe_cm"]) < 0.2
+    assert abs(metrics["root_pe_cm"] - estimated_at_30["root_pe_cm"]) < 0.2

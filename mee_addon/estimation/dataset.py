@@ -55,11 +55,20 @@ def is_validation(name: str) -> bool:
     return take.endswith(VALIDATION_TAKE_DIGIT_DATASET_2)
 
 
+#: Frames of the moving average over wrist accelerations at FPS, as supplement 3.2 smooths real watches.
+ACCELERATION_WINDOW = 7
+
+
+def acceleration_window(fps: float) -> int:
+    """The moving average's length at ``fps`` covering the time training's covers at FPS (odd, so centred)."""
+    return 2 * int(round((ACCELERATION_WINDOW * fps / FPS - 1) / 2)) + 1
+
+
 def wrist_acceleration(positions: np.ndarray, fps: float) -> np.ndarray:
     """World acceleration of both wrist joints (T, 2, 3) as the watches report it after import:
-    supplement equation 3 with n = 4, then the window-7 average of real data."""
+    supplement equation 3 with n = 4, then the moving average of real data."""
     acc = finite_difference_acceleration(positions[:, list(WRISTS)].reshape(len(positions), -1), fps)
-    return smooth_acceleration(acc, 7).reshape(-1, 2, 3)
+    return smooth_acceleration(acc, acceleration_window(fps)).reshape(-1, 2, 3)
 
 
 def contact_labels(positions: np.ndarray, fps: float, floor_z: float = 0.0) -> np.ndarray:

@@ -13,12 +13,10 @@ way, a frame being final once the last window covering it has all its frames.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-from .. import rotations as rot
 from .. import rotations_torch as rt
 from ..errors import InputError
 from ..motion import Motion
@@ -27,26 +25,10 @@ from .checkpoint import DEFAULT_WEIGHTS, load_checkpoint
 from .dataset import FPS
 from .features import BODY_JOINTS, decode_world, input_features
 from .inputs import SensorInputs
+from .result import Estimate
 
 DEFAULT_OVERLAP = 2
 BATCH_WINDOWS = 256
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """F_est's result per frame, in the world frame."""
-
-    root: np.ndarray  # (T, 3)
-    rotations: np.ndarray  # (T, 22, 3, 3) local rotations, the root's in the world
-    contact_prob: np.ndarray  # (T, 2) left, right foot
-
-    def motion(self, skeleton: Skeleton, fps: float) -> Motion:
-        """As a ``Motion`` on ``skeleton``; joints F_est does not predict (the hands) keep their rest pose."""
-        frames = len(self.root)
-        quats = np.zeros((frames, skeleton.num_joints, 4))
-        quats[..., 3] = 1.0
-        quats[:, :BODY_JOINTS] = rot.matrix_to_quat(self.rotations)
-        return Motion(skeleton, fps, self.root, rot.quat_continuous(quats))
 
 
 def window_weights(window: int) -> np.ndarray:
@@ -83,7 +65,7 @@ class Estimator:
         """The motion of a whole sequence; ``floor`` (T,) is the floor height at each frame (default 0)."""
         if abs(inputs.fps - FPS) > 0.02 * FPS:
             raise InputError(None, f"the sensors run at {inputs.fps:.2f} frames a second; F_est was trained at {FPS:.0f}",
-                             "Export the video at 30 fps (or 29.97) and run the pipeline again")
+                             "Put the sensors on F_est's clock first: estimation.frame_rate.to_model_clock")
         frames, window = inputs.num_frames, self.window
         floor = np.zeros(frames) if floor is None else np.asarray(floor, dtype=np.float64)
         starts = window_starts(frames, window, self.overlap)

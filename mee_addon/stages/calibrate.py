@@ -48,6 +48,7 @@ from ..capture.frame_telemetry import telemetry_at_frames
 from ..capture.imu_stream import ImuStream, load_imu_npz, resample, smooth_acceleration
 from ..capture.stabilisation import default_axes
 from ..errors import InputError
+from ..estimation.dataset import acceleration_window
 from ..progress import Report
 from ..synth import protocol as proto
 from ..synth.head_camera import ABOVE_MARK_M
@@ -235,7 +236,7 @@ def _wrists(state: _Run, syncs: dict[str, ClockSync], board: Segment, tpose: Seg
         calibration = calibrate_watch(stream, offset, board, tpose)
         at, held = _at_frames(stream, offset, state.times)
         raw = {"acc": at.accel_ms2, "rot": at.rotation.as_matrix()}
-        calibrated = {"acc": smooth_acceleration(world_acceleration(at.accel_ms2, calibration)),
+        calibrated = {"acc": smooth_acceleration(world_acceleration(at.accel_ms2, calibration), acceleration_window(state.fps)),
                       "rot": wrist_rotations(at.quat_xyzw, calibration)}
         out[side] = (calibration, raw, calibrated, held)
     return out

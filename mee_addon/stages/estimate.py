@@ -4,7 +4,8 @@ Reads ``calibrated.npz`` (the calibration stage: wrist rotations and acceleratio
 poses, on the video's frames) and, when camera tracking has run, ``points.ply`` with the
 SLAM-to-world transform in ``calibration.json``. F_est runs once on a flat floor; the floor
 update (supplement 4.2) then follows the feet it found, and if the floor moved anywhere F_est
-runs again with heights measured from that floor. Writes ``motion_est.npz`` (the motion on the
+runs again with heights measured from that floor. F_est works on a 30 fps clock; a take filmed
+at another rate is read on it and the result put back on the video's frames. Writes ``motion_est.npz`` (the motion on the
 body F_est learned, scaled to the performer's standing head height) and ``contacts_est.npz`` (foot
 contact probabilities and the floor height per frame).
 """
@@ -20,6 +21,7 @@ import numpy as np
 from .. import atomic
 from ..calibration.camera_alignment import Similarity
 from ..estimation.floor import update_floor
+from ..estimation.frame_rate import to_model_clock, to_video_frames
 from ..estimation.inputs import read_calibrated
 from ..motion_io import save_motion
 from ..progress import Report
@@ -53,9 +55,11 @@ def run(take_dir: Path, report: Report) -> dict:
     start = time.perf_counter()
     folder = Path(take_dir)
     report(0.0, "reading the calibrated sensors")
-    inputs, times, performance_start = read_calibrated(folder / "calibrated.npz")
+    video_inputs, times, video_performance_start = read_calibrated(folder / "calibrated.npz")
     from ..estimation.infer import Estimator  # torch: imported only when the stage runs
 
+    inputs, model_times = to_model_clock(video_inputs, times)
+    performance_start = int(np.searchsorted(model_times, times[video_performance_start] - 1e-9))
     estimator = Estimator()
     # The performer stands during the protocol, before the performance.
     skeleton, toe_height = estimator.performer(inputs.head_pos[: max(performance_start, 1), 2])
@@ -69,12 +73,14 @@ def run(take_dir: Path, report: Report) -> dict:
     if np.any(floor != 0.0):
         report(0.6, "estimating again on the updated floor")
         estimate = estimator.estimate(inputs, floor)
-    motion = estimate.motion(skeleton, inputs.fps)
+    estimate, floor = to_video_frames(estimate, floor, model_times, times)
+    motion = estimate.motion(skeleton, video_inputs.fps)
     save_motion(folder / "motion_est.npz", motion)
     atomic.write_npz(folder / "contacts_est.npz", time_s=times, contact_prob=estimate.contact_prob, floor_m=floor)
     summary = {"frames": motion.num_frames, "performer_height_m": round(skeleton.stature(), 3),
                "floor_updates": int(np.count_nonzero(np.diff(floor))),
-               "point_cloud": points is not None, "weights": Path(estimator.path).name}
+               "point_cloud": points is not None, "weights": Path(estimator.path).name,
+               "estimated_at_fps": inputs.fps}
     record_stage(folder, "estimate", inputs=["calibrated.npz", "calibration.json", "points.ply"],
                  outputs=["motion_est.npz", "contacts_est.npz"], seconds=time.perf_counter() - start, **summary)
     report(1.0, "estimated")

@@ -17,6 +17,7 @@ from ..capture.stabilisation import stabilisation_warning
 from ..capture.video import probe_video
 from ..capture.watch_csv import read_watch_csv
 from ..errors import InputError
+from ..estimation.frame_rate import check_frame_rate
 from ..progress import Report
 from ..take import read_take
 from .record import record_stage
@@ -42,6 +43,7 @@ def run(folder: Path, report: Report) -> dict:
     streams = {side: read_watch_csv(folder / take[f"watch_{side}"], min_duration_s=MIN_WATCH_S) for side in SIDES}
     report(0.6, "reading video")
     video = probe_video(folder / take["video"])
+    check_frame_rate(video.fps, folder / take["video"])
     camera_start = _camera_start(take, video.creation_time, folder)
     warning = stabilisation_warning(video.stabilised, video.telemetry)
     summary = {

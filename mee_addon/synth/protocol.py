@@ -156,11 +156,11 @@ class Session:
 
 
 def build_session(clip: Motion, rng: np.random.Generator) -> Session:
-    """Protocol poses with sway, then the clip (at 30 fps), blended in without a jump."""
+    """Protocol poses with sway, then the clip, blended in without a jump, at the clip's frame rate."""
     skeleton = clip.skeleton
     poses = protocol_poses(skeleton)
-    n_protocol = int(round(PERFORMANCE_START_S * FPS))
-    t = np.arange(n_protocol) / FPS
+    n_protocol = int(round(PERFORMANCE_START_S * clip.fps))
+    t = np.arange(n_protocol) / clip.fps
     quats = np.broadcast_to(poses["idle"], (n_protocol, *poses["idle"].shape)).copy()
     # Into and out of the T-pose.
     to_t = ramp(t, 5.0, 6.0) * (1 - ramp(t, 9.5, 10.5))
@@ -183,4 +183,4 @@ def build_session(clip: Motion, rng: np.random.Generator) -> Session:
     root = root * (1 - w[:, None]) + performance.root_translation[0] * w[:, None]
     all_quats = rot.quat_continuous(np.concatenate([quats, performance.local_rotations]))
     all_root = np.concatenate([root, performance.root_translation])
-    return Session(Motion(skeleton, FPS, all_root, all_quats), n_protocol)
+    return Session(Motion(skeleton, clip.fps, all_root, all_quats), n_protocol)

@@ -88,15 +88,16 @@ def _arm_capsules(pos: np.ndarray, names: tuple[str, ...]) -> list[list[Capsule]
 
 
 def synthesise(bvh: str | os.PathLike, out: str | os.PathLike, seed: int = 0, report: Report = silent,
-               stabilisation: str = "off") -> dict:
+               stabilisation: str = "off", fps: float = proto.FPS) -> dict:
     """Write the take folder ``out`` for the clip ``bvh``; returns a summary of what it holds.
 
     ``stabilisation`` is one of ``stabilise.MODES``: the picture from a smoothed virtual camera,
-    with or without the telemetry that says how it turned.
+    with or without the telemetry that says how it turned. ``fps`` is the camera's frame rate
+    (GoPros film at 24 to 240); the watches sample at their own ~30 Hz whatever it is.
     """
     stabilise.check_mode(stabilisation)
     rng = np.random.default_rng(seed)
-    clip = resample_motion(retarget(read_bvh(bvh)), proto.FPS)
+    clip = resample_motion(retarget(read_bvh(bvh)), fps)
     session = proto.build_session(clip, rng)
     room = fit_in_room(session, seed, str(bvh))
     motion = session.motion

@@ -1,0 +1,28 @@
+"""What F_est gives per frame, kept apart from the model so stages can move it between clocks without torch."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import rotations as rot
+from ..motion import Motion
+from ..skeleton import Skeleton
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """F_est's result per frame, in the world frame."""
+
+    root: np.ndarray  # (T, 3)
+    rotations: np.ndarray  # (T, 22, 3, 3) local rotations, the root's in the world
+    contact_prob: np.ndarray  # (T, 2) left, right foot
+
+    def motion(self, skeleton: Skeleton, fps: float) -> Motion:
+        """As a ``Motion`` on ``skeleton``; joints F_est does not predict (the hands) keep their rest pose."""
+        frames = len(self.root)
+        quats = np.zeros((frames, skeleton.num_joints, 4))
+        quats[..., 3] = 1.0
+        quats[:, : self.rotations.shape[1]] = rot.matrix_to_quat(self.rotations)
+        return Motion(skeleton, fps, self.root, rot.quat_continuous(quats))
