@@ -7,7 +7,7 @@ The Blender extension's entry point. It registers the operators, the sidebar pan
 
 import bpy
 
-from . import operators, panels
+from . import operators, panels, preferences
 
 _cli_handle = None
 
@@ -20,6 +20,7 @@ def _run_cli(argv: list[str]) -> int:
 
 def register() -> None:
     global _cli_handle
+    preferences.register()
     operators.register()
     panels.register()
     _cli_handle = bpy.utils.register_cli_command("mee", _run_cli)
@@ -32,3 +33,4 @@ def unregister() -> None:
         _cli_handle = None
     panels.unregister()
     operators.unregister()
+    preferences.unregister()

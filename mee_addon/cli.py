@@ -24,6 +24,12 @@ def _reporter(args: argparse.Namespace, label: str):
     return {"bar": terminal_bar(label), "json": json_lines(), "none": silent}[args.progress]
 
 
+def _doctor(args: argparse.Namespace) -> dict:
+    from .doctor import diagnose
+
+    return diagnose()
+
+
 def _inspect(args: argparse.Namespace) -> dict:
     path = Path(args.file)
     suffix = path.suffix.lower()
@@ -58,7 +64,7 @@ def _run(args: argparse.Namespace) -> dict:
         raise InputError(None, f"unknown stages {unknown}", f"Choose from {list(STAGES)}")
     take = Path(args.take)
     if args.segment or args.swap_watches is not None:
-        from .stages.calibrate import save_overrides
+        from .calibration.segment_ranges import save_overrides
 
         save_overrides(take, args.segment, args.swap_watches)
     results = {}
@@ -118,6 +124,9 @@ def _slam(args: argparse.Namespace) -> dict:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mee_addon", description="MEE: full-body motion from two watches and a head camera.")
     sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("doctor", help="which of the engine's jobs this Python can run, and what to install for the rest")
+    p.set_defaults(run=_doctor)
 
     p = sub.add_parser("inspect", help="what the readers find in a BVH, watch CSV or video file")
     p.add_argument("file")
@@ -217,8 +226,9 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(args, str(exc))
     except ModuleNotFoundError as exc:
         # Inside Blender the extension's wheels may lack what a stage needs (scipy, torch, pycolmap).
-        return _fail(args, f"'{args.command}' needs the Python package '{exc.name}', which {sys.executable} does not have; "
-                           "run it in the project's environment (make setup) or install the package for this Python")
+        return _fail(args, f"'{args.command}' needs the Python package '{(exc.name or '').partition('.')[0]}', which {sys.executable} does not have; "
+                           "in Blender, set the MEE Mocap preference 'Engine Python' to a Python that has the engine's "
+                           "packages (python -m mee_addon doctor lists them), or install the package for this Python")
     if args.json:
         print(json.dumps(result))
     else:

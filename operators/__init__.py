@@ -3,6 +3,7 @@
 import bpy
 
 from .calibration_overrides import MEE_OT_set_segment, MEE_OT_swap_watches
+from .check_engine import MEE_OT_check_engine
 from .export_performer import MEE_OT_export_performer
 from .import_bvh import MEE_OT_import_bvh
 from .import_take import MEE_OT_cancel_job, MEE_OT_import_take
@@ -10,7 +11,7 @@ from .run_stage import MEE_OT_run_stage
 
 CLASSES = (
     MEE_OT_import_bvh, MEE_OT_export_performer, MEE_OT_import_take, MEE_OT_cancel_job, MEE_OT_run_stage,
-    MEE_OT_set_segment, MEE_OT_swap_watches,
+    MEE_OT_set_segment, MEE_OT_swap_watches, MEE_OT_check_engine,
 )
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -1,6 +1,6 @@
 """Hand-set protocol segments and the watch swap, for captures the detector gets wrong.
 
-Both are stored in take.json (through the calibrate stage's own ``save_overrides``), so the
+Both are stored in take.json (through ``calibration.segment_ranges.save_overrides``, which the command line uses too), so the
 command line, a re-run and the next session all see the same choices.
 """
 
@@ -11,8 +11,8 @@ from pathlib import Path
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
+from ..mee_addon.calibration.segment_ranges import save_overrides
 from ..mee_addon.errors import InputError
-from ..mee_addon.stages.calibrate import save_overrides
 from ..mee_addon.synth.protocol import SEGMENTS
 from ..mee_addon.take import read_take
 from .import_take import TAKE_PROP

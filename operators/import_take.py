@@ -15,7 +15,6 @@ from bpy.props import StringProperty
 
 from ..bl_scene.action import set_scene_timing
 from ..mee_addon.errors import InputError
-from ..mee_addon.stages import STAGES
 from ..mee_addon.take import TAKE_FILE, read_take, write_take
 from . import jobs
 
@@ -83,10 +82,9 @@ class MEE_OT_import_take(bpy.types.Operator):
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         if bpy.app.background:
-            try:
-                STAGES["import"](folder, lambda f, m: None)
-            except InputError as exc:
-                self.report({"ERROR"}, str(exc))
+            error = jobs.run_stage_now(folder, "import")
+            if error:
+                self.report({"ERROR"}, error)
                 return {"CANCELLED"}
             show_take(context, folder)
             return {"FINISHED"}

@@ -1,11 +1,14 @@
 """Engine work in a child process, so Blender's interface never freezes and a crash stays there.
 
-A ``Job`` runs ``python -m mee_addon ... --progress json --json`` with Blender's own Python
-and an explicit environment: the extension folder and the parent's site-packages (where
-the extension's wheels are installed) on ``PYTHONPATH``. A reader thread collects the JSON
-lines; the main thread polls (from a ``bpy.app.timers`` callback) and only then touches
-Blender data. In background mode (``blender -b``) timers never fire, so operators there
-call the engine in-process and synchronously instead.
+A ``Job`` runs ``python -m mee_addon ... --progress json --json`` with an explicit
+environment. The Python is Blender's own, with the extension folder and Blender's
+site-packages (where the extension's wheels are installed) on ``PYTHONPATH``, unless the
+preferences name another (*Engine Python*: one that has the capture pipeline's packages,
+which Blender does not ship); that one gets only the extension folder, its own packages
+being the point. A reader thread collects the JSON lines; the main thread polls (from a
+``bpy.app.timers`` callback) and only then touches Blender data. In background mode
+(``blender -b``) timers never fire, so stages there run to their end before the operator
+returns: in-process with Blender's Python, or in the named one's child.
 """
 
 from __future__ import annotations
@@ -25,13 +28,39 @@ EXTENSION_DIR = Path(__file__).resolve().parents[1]
 POLL_S = 0.2
 
 
-def child_environment() -> dict[str, str]:
-    """The parent's environment with the engine and the parent's packages importable."""
-    paths = [str(EXTENSION_DIR)] + [p for p in sys.path if p.endswith("site-packages") and os.path.isdir(p)]
+ROOT_PACKAGE = __package__.rpartition(".")[0]
+
+
+def engine_python() -> str | None:
+    """The Python the preferences name for the engine's jobs, or None for Blender's own."""
+    addon = bpy.context.preferences.addons.get(ROOT_PACKAGE)
+    path = getattr(addon.preferences, "engine_python", "") if addon is not None and addon.preferences else ""
+    return bpy.path.abspath(path) if path else None
+
+
+def child_environment(own_python: bool = True) -> dict[str, str]:
+    """The parent's environment with the engine importable. Blender's packages (and any
+    PYTHONPATH Blender was started with) only reach Blender's own Python: another
+    interpreter brings its own, and Blender's numpy need not match them."""
     env = dict(os.environ)
+    if not own_python:
+        env["PYTHONPATH"] = str(EXTENSION_DIR)
+        return env
+    paths = [str(EXTENSION_DIR)] + [p for p in sys.path if p.endswith("site-packages") and os.path.isdir(p)]
     env["PYTHONPATH"] = os.pathsep.join(paths + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     env["PYTHONNOUSERSITE"] = "1"
     return env
+
+
+def engine_command() -> tuple[list[str], dict[str, str]]:
+    """How to start ``python -m mee_addon``: the interpreter and its environment."""
+    python = engine_python()
+    if python is None:
+        return [sys.executable, "-m", "mee_addon"], child_environment()
+    if not (os.path.isfile(python) and os.access(python, os.X_OK)):
+        raise RuntimeError(f"the Engine Python '{python}' is not a program that can be run: choose a python "
+                           "executable in Preferences > Add-ons > MEE Mocap, or clear it to use Blender's own")
+    return [python, "-m", "mee_addon"], child_environment(own_python=False)
 
 
 class Job:
@@ -46,9 +75,9 @@ class Job:
         self.cancelled = False
         self._lines: queue.Queue[str | None] = queue.Queue()
         self._stderr: list[str] = []
+        command, env = engine_command()
         self._process = subprocess.Popen(
-            [sys.executable, "-m", "mee_addon", *argv, "--progress", "json", "--json"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=child_environment(),
+            [*command, *argv, "--progress", "json", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
         )
         threading.Thread(target=self._read_stdout, daemon=True).start()
         threading.Thread(target=self._read_stderr, daemon=True).start()
@@ -112,6 +141,28 @@ class Job:
         self._process.wait(timeout=timeout_s)
         while not self.poll():
             pass
+
+
+def run_stage_now(folder: Path, stage: str) -> str | None:
+    """A stage run to its end, for ``blender -b``; its error message, or None if it succeeded."""
+    if engine_python() is not None:
+        try:
+            job = Job(["run", str(folder), "--stage", stage], stage.title())
+        except RuntimeError as exc:
+            return str(exc)
+        job.wait()
+        return job.error
+    from ..mee_addon.errors import InputError
+    from ..mee_addon.stages import STAGES
+
+    try:
+        STAGES[stage](folder, lambda fraction, message: None)
+    except InputError as exc:
+        return str(exc)
+    except ModuleNotFoundError as exc:
+        return (f"the '{stage}' stage needs the Python package '{(exc.name or '').partition('.')[0]}', which Blender's Python lacks: set the "
+                "MEE Mocap preference 'Engine Python' to a Python that has the engine's packages")
+    return None
 
 
 #: The job per take folder, so the panel can show it and a second start is refused.

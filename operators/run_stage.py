@@ -8,7 +8,6 @@ import bpy
 from bpy.props import StringProperty
 
 from ..bl_scene.take_scene import STAGE_RESULTS
-from ..mee_addon.errors import InputError
 from ..mee_addon.stages import STAGES
 from . import jobs
 from .import_take import TAKE_PROP
@@ -37,10 +36,9 @@ class MEE_OT_run_stage(bpy.types.Operator):
         folder = Path(context.scene[TAKE_PROP])
         show = STAGE_RESULTS.get(self.stage)
         if bpy.app.background:
-            try:
-                STAGES[self.stage](folder, lambda f, m: None)
-            except InputError as exc:
-                self.report({"ERROR"}, str(exc))
+            error = jobs.run_stage_now(folder, self.stage)
+            if error:
+                self.report({"ERROR"}, error)
                 return {"CANCELLED"}
             if show:
                 show(folder)

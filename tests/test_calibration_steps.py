@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from mee_addon.calibration import camera_alignment as align
-from mee_addon.calibration.segments import Segment, parse_override
+from mee_addon.calibration.segment_ranges import Segment, parse_override
 from mee_addon.calibration.simulated_slam import write_camera_from_ground_truth
 from mee_addon.calibration.time_sync import imu_swing_tops, peak_times, refine_offset
 from mee_addon.capture.imu_stream import ImuStream

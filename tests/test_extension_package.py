@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -71,10 +72,38 @@ def test_every_icon_the_panels_and_operators_name_exists_in_blender():
 
     known = {item.identifier for item in bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items}
     named = set()
-    for path in [*(ROOT / "panels").glob("*.py"), *(ROOT / "operators").glob("*.py")]:
+    for path in [*(ROOT / "panels").glob("*.py"), *(ROOT / "operators").glob("*.py"), ROOT / "preferences.py"]:
         text = path.read_text()
         for expression in re.findall(r"icon=([^,)\n]+)", text):
             named.update(re.findall(r'"([A-Z][A-Z0-9_]+)"', expression))
         named.update(re.findall(r',\s*"([A-Z][A-Z0-9_]+)"\)', text))  # (text, icon) lines of a panel
     assert len(named) >= 10
     assert named <= known, sorted(named - known)
+
+
+def test_in_a_blender_without_the_capture_packages_the_stages_run_in_the_engine_python(built_zip, short_take, tmp_path):
+    """Blender ships numpy only: the extension still registers, BVH and exports work, a stage says
+    what is missing and where to fix it, and with *Engine Python* set the stage runs there."""
+    user, take = tmp_path / "blender_user", tmp_path / "take"
+    shutil.copytree(short_take["dir"], take)
+    hide = ROOT / "tests" / "blender_scripts" / "hide_capture_packages"
+    env = {**os.environ, "BLENDER_USER_RESOURCES": str(user), "PYTHONPATH": str(hide)}
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "tests" / "blender_scripts" / "stock_blender.py"), str(built_zip), str(DEMO_BVH),
+         str(tmp_path), str(take), sys.executable],
+        capture_output=True, text=True, env=env, timeout=300,
+    )
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    report = json.loads(next(ln for ln in done.stdout.splitlines() if ln.startswith("REPORT "))[len("REPORT "):])
+    assert report["scipy_hidden"] and report["enabled"] and report["stage_button"]
+    assert report["bvh_objects"] == 2 and report["export_status"] == 0 and (tmp_path / "stock.glb").exists()
+    refused = report["own_python_import"]
+    assert "needs the Python package 'scipy'" in refused and "'Engine Python'" in refused
+    assert ["Import BVH, Export Performer: ready", "CHECKMARK"] in report["own_python_check"]
+    assert ["Estimate Motion: missing packages", "ERROR"] in report["own_python_check"]
+    assert any(text.startswith("Install: ") and "pycolmap" in text for text, _ in report["own_python_check"])
+    assert "no-such-python" in report["missing_python_import"] and "is not a program" in report["missing_python_import"]
+    assert report["engine_python_import"] is None and report["clip_loaded"]
+    assert json.loads((take / "import.json").read_text())["video"]["frames"] == short_take["summary"]["frames"]
+    assert ["Estimate Motion: ready", "CHECKMARK"] in report["engine_python_check"]
+    assert report["engine_command"] == [sys.executable, "-m", "mee_addon"]

@@ -28,7 +28,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from ..errors import InputError
 from ..rotations import kabsch, rotation_between
-from .segments import Segment
+from .segment_ranges import Segment
 
 #: Camera frames SLAM solved or interpolated (status 2 and 1); 0 is lost.
 TRACKED = 1

@@ -14,7 +14,8 @@ import numpy as np
 from ..capture.imu_stream import ImuStream
 from ..errors import InputError
 from .imu_calibration import WatchCalibration
-from .segments import BoardSearch, Segment
+from .segment_ranges import Segment
+from .segments import BoardSearch
 from .time_sync import ClockSync
 
 #: Two still parts of the board segment whose attitudes differ this much: a watch was moved.

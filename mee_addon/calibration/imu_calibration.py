@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 from ..capture.imu_stream import ImuStream
 from ..errors import InputError
 from ..rotations import axis_rotation_matrix
-from .segments import Segment
+from .segment_ranges import Segment
 
 #: Seconds left out at each end of a segment: its edges are where the user starts moving.
 SEGMENT_MARGIN_S = 0.25

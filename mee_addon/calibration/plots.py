@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from ..atomic import atomic_path
 from ..rotations import quat_continuous
-from .segments import Segment
+from .segment_ranges import Segment
 
 _SEGMENT_COLOURS = {"board": "tab:blue", "tpose": "tab:green", "still": "tab:olive", "swing": "tab:red"}
 _AXIS_COLOURS = ("tab:red", "tab:green", "tab:blue", "black")

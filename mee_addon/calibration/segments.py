@@ -16,11 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..capture.imu_stream import ImuStream, resample, smooth_acceleration
-from ..errors import InputError
 from ..synth import protocol as proto
+from .segment_ranges import SEGMENT_NAMES, Segment
 from .video_signals import VideoSignals
 
-SEGMENT_NAMES = ("board", "tpose", "mark_1", "mark_2", "mark_3", "mark_4", "still", "swing")
 MARKS = SEGMENT_NAMES[2:6]
 #: How long the protocol asks each segment to last, seconds.
 NOMINAL_S = {name: end - start for name, (start, end) in proto.SEGMENTS.items()}
@@ -43,51 +42,6 @@ MIN_REST_S = 6.0
 #: A camera placement's image changes at least this many times less than the head's
 #: (compression noise against sway).
 MIN_STILL_CONTRAST = 5.0
-
-
-@dataclass(frozen=True)
-class Segment:
-    start: float
-    end: float
-    confidence: float
-    source: str = "detected"  # or "manual"
-
-    @property
-    def duration(self) -> float:
-        return self.end - self.start
-
-    def shifted(self, seconds: float) -> Segment:
-        return Segment(self.start + seconds, self.end + seconds, self.confidence, self.source)
-
-    def contains(self, times: np.ndarray, margin: float = 0.0) -> np.ndarray:
-        return (times >= self.start + margin) & (times <= self.end - margin)
-
-    def to_json(self) -> dict:
-        return {"start_s": round(self.start, 4), "end_s": round(self.end, 4),
-                "confidence": round(float(self.confidence), 3), "source": self.source}
-
-
-def parse_override(text: str) -> tuple[str, Segment | None]:
-    """``NAME=START:END`` in video seconds, or ``NAME=auto`` to go back to detection."""
-    name, _, span = text.partition("=")
-    name = name.strip()
-    if name not in SEGMENT_NAMES:
-        raise InputError(None, f"unknown segment {name!r} in {text!r}", f"Use one of {', '.join(SEGMENT_NAMES)}")
-    if span.strip() == "auto":
-        return name, None
-    try:
-        start, end = (float(value) for value in span.split(":"))
-    except ValueError:
-        raise InputError(None, f"cannot read the time range in {text!r}",
-                         "Write it as NAME=START:END in video seconds, e.g. tpose=6.0:9.5") from None
-    if not end > start >= 0.0:
-        raise InputError(None, f"the range in {text!r} is empty or negative", "Give START < END, both in video seconds")
-    return name, Segment(start, end, 1.0, "manual")
-
-
-def manual_segments(take: dict) -> dict[str, Segment]:
-    """The ranges a user set by hand, stored in take.json as ``segments: {name: [start, end]}``."""
-    return {name: Segment(float(start), float(end), 1.0, "manual") for name, (start, end) in take.get("segments", {}).items()}
 
 
 @dataclass(frozen=True)

@@ -21,19 +21,17 @@ from .. import atomic
 from ..calibration import camera_alignment as align
 from ..calibration import checks, plots
 from ..calibration.imu_calibration import WatchCalibration, calibrate_watch, world_acceleration, wrist_rotations
+from ..calibration.segment_ranges import Segment, manual_segments
 from ..calibration.segments import (
     BLEND_S,
     MARKS,
     NOMINAL_S,
     BoardSearch,
-    Segment,
     find_board,
     find_camera_placements,
     find_head_still,
     find_rest,
     find_tpose,
-    manual_segments,
-    parse_override,
     watch_signals,
 )
 from ..calibration.time_sync import (
@@ -53,31 +51,13 @@ from ..progress import Report
 from ..synth import protocol as proto
 from ..synth.head_camera import ABOVE_MARK_M
 from ..synth.rig import CAMERA_IN_HEAD
-from ..take import read_take, write_take
+from ..take import read_take
 from .record import record_stage
 
 SIDES = ("left", "right")
 SIGNALS_PNG, SYNC_PNG, CAMERA_PNG = "calibration_signals.png", "calibration_sync.png", "calibration_camera.png"
 #: How far beyond the expected swing time the video and the watches are searched.
 SWING_PAD_S = 1.0
-
-
-def save_overrides(take_dir: str | Path, segments: list[str], swap_watches: bool | None = None) -> dict:
-    """Store hand-set segment ranges (``NAME=START:END`` or ``NAME=auto``) and the watch swap
-    in take.json, where the panel keeps them too, so that every later run uses them."""
-    take = read_take(take_dir)
-    stored = dict(take.get("segments", {}))
-    for text in segments:
-        name, segment = parse_override(text)
-        if segment is None:
-            stored.pop(name, None)
-        else:
-            stored[name] = [segment.start, segment.end]
-    take["segments"] = stored
-    if swap_watches is not None:
-        take["swap_watches"] = swap_watches
-    write_take(take_dir, take)
-    return take
 
 
 def _read_import(folder: Path) -> dict:

@@ -1,0 +1,52 @@
+"""Which of the engine's jobs this Python can do, and what to install for the rest.
+
+Blender ships numpy and nothing else the capture pipeline needs, so the extension can point
+its background jobs at another Python (a preference). ``python -m mee_addon doctor`` answers
+for any interpreter, without importing the packages (torch alone takes seconds), so the
+preference's *Check* button is instant and a Python missing numpy still gets an answer.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import importlib.util
+import platform
+import sys
+
+#: Import name -> the distribution pip installs it from (requirements.txt pins the versions).
+DISTRIBUTIONS = {
+    "numpy": "numpy", "scipy": "scipy", "cv2": "opencv-contrib-python-headless", "pycolmap": "pycolmap",
+    "matplotlib": "matplotlib", "torch": "torch", "safetensors": "safetensors", "roma": "roma",
+}
+#: What each kind of work imports. The pipeline's stages load together, so each needs all of
+#: the capture packages; only estimation needs torch.
+NEEDS = {
+    "bvh_and_export": ("numpy",),
+    "import_slam_calibrate": ("numpy", "scipy", "cv2", "pycolmap", "matplotlib"),
+    "estimate": ("numpy", "scipy", "cv2", "pycolmap", "matplotlib", "torch", "safetensors", "roma"),
+}
+#: Alternative distributions that provide the same import (any OpenCV build gives cv2).
+_ALSO = {"cv2": ("opencv-python-headless", "opencv-python", "opencv-contrib-python")}
+
+
+def _version(module: str) -> str | None:
+    if importlib.util.find_spec(module) is None:
+        return None
+    for name in (DISTRIBUTIONS[module], *_ALSO.get(module, ())):
+        try:
+            return importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+    return "unknown version"
+
+
+def diagnose() -> dict:
+    """The interpreter, each package's version (None: missing) and which work can run here."""
+    found = {module: _version(module) for module in DISTRIBUTIONS}
+    missing = [DISTRIBUTIONS[m] for m, version in found.items() if version is None]
+    result = {"python": sys.executable, "python_version": platform.python_version(), "packages": found,
+              "can_run": {work: all(found[m] is not None for m in modules) for work, modules in NEEDS.items()},
+              "missing": missing}
+    if missing:
+        result["fix"] = f"{sys.executable} -m pip install {' '.join(missing)} (versions: requirements.txt)"
+    return result
