@@ -37,6 +37,9 @@ def test_a_60_fps_take_is_tracked_calibrated_and_estimated_on_its_frames(take_at
     motion = load_motion(take_at_60 / "motion_est.npz")
     assert motion.fps == pytest.approx(60.0) and motion.num_frames == frames
     assert read_stage(take_at_60, "estimate")["estimated_at_fps"] == 30.0
+    slam = read_stage(take_at_60, "slam")
+    # Keyframes are due by time, not frame count: 57 at 60 fps as at 30 (twice as many before).
+    assert slam["keyframes"] / (frames / 60.0) < 1.6
     metrics = evaluate_take(take_at_60)
     assert metrics["slam_registered_fraction"] == 1.0
     assert metrics["sync_err_ms"] < 5.0 and metrics["wrist_rot_err_deg"] < 2.0

@@ -17,7 +17,7 @@ def model(tmp_path_factory):
     work = tmp_path_factory.mktemp("merge")
     render_demo_clip(work / "clip.mp4", 3.0, seed=2)
     (work / "images").mkdir()
-    keys = select_keyframes(work / "clip.mp4", (640, 360), work / "images", 90)
+    keys = select_keyframes(work / "clip.mp4", (640, 360), work / "images", 90, 30.0)
     models, _ = build_map(work / "images", keys.names, Intrinsics(320.0, 320.0, 320.0, 180.0, False), work,
                           MapOptions(threads=1))
     assert models and models[0].num_reg_images() >= 6

@@ -27,12 +27,17 @@ LK_PARAMS = {"winSize": (21, 21), "maxLevel": 3,
 
 @dataclass(frozen=True)
 class KeyframeOptions:
-    """When a new keyframe is due, in fractions of the image width and in frames."""
+    """When a new keyframe is due, in fractions of the image width and in seconds (so a 60 fps
+    video is mapped from as many keyframes as the same take at 30 fps, not twice as many)."""
 
     max_flow: float = 0.12  # median corner motion since the last keyframe
     min_shared: float = 0.6  # fraction of the keyframe's corners still tracked
-    max_gap: int = 24  # frames, whatever the motion (keeps KLT tracks short)
-    min_gap: int = 2
+    max_gap_s: float = 0.8  # whatever the motion (keeps KLT tracks short)
+    min_gap_s: float = 1 / 15
+
+    def gaps(self, fps: float) -> tuple[int, int]:
+        """The fewest and the most frames between keyframes at ``fps``."""
+        return max(1, int(round(self.min_gap_s * fps))), max(2, int(round(self.max_gap_s * fps)))
 
 
 @dataclass(frozen=True)
@@ -60,7 +65,7 @@ def track(prev: np.ndarray, cur: np.ndarray, points: np.ndarray) -> tuple[np.nda
     return moved, ok.ravel().astype(bool) & inside
 
 
-def select_keyframes(video: str | os.PathLike, size: tuple[int, int], image_dir: Path, frames: int,
+def select_keyframes(video: str | os.PathLike, size: tuple[int, int], image_dir: Path, frames: int, fps: float,
                      options: KeyframeOptions = KeyframeOptions(), report: Report | None = None) -> Keyframes:
     """Decode the video once at ``size``, write each keyframe as a PNG into ``image_dir``.
 
@@ -68,6 +73,7 @@ def select_keyframes(video: str | os.PathLike, size: tuple[int, int], image_dir:
     blur) is passed over and the next frame is tried, so the keyframes on either side of the
     blank stretch become neighbours in the map and the trajectory continues across it.
     """
+    min_gap, max_gap = options.gaps(fps)
     indices, names, counts, blank = [], [], [], []
     key_points = points = np.zeros((0, 1, 2), np.float32)
     prev = None
@@ -81,7 +87,7 @@ def select_keyframes(video: str | os.PathLike, size: tuple[int, int], image_dir:
             since += 1
             shared = len(points) / max(counts[-1], 1)
             flow = np.median(np.linalg.norm(points - key_points, axis=2)) / size[0] if len(points) else np.inf
-            due = since >= options.max_gap or (since >= options.min_gap and (flow > options.max_flow or shared < options.min_shared))
+            due = since >= max_gap or (since >= min_gap and (flow > options.max_flow or shared < options.min_shared))
         if due or index == frames - 1:
             corners = detect_corners(gray)
             if len(corners) < MIN_CORNERS:

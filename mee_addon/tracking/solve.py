@@ -155,7 +155,7 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
 def denser(options: KeyframeOptions) -> KeyframeOptions:
     """Keyframes about twice as close: the retry when the map breaks up, as it does where the
     scene is far away (a drone's view) and views far apart share too few triangulable points."""
-    return dataclasses.replace(options, max_flow=options.max_flow / 2, max_gap=max(options.max_gap // 2, options.min_gap))
+    return dataclasses.replace(options, max_flow=options.max_flow / 2, max_gap_s=max(options.max_gap_s / 2, options.min_gap_s))
 
 
 def _map_keyframes(video: str | os.PathLike, size: tuple[int, int], info: VideoInfo, cam0: Intrinsics,
@@ -166,7 +166,7 @@ def _map_keyframes(video: str | os.PathLike, size: tuple[int, int], info: VideoI
     with tempfile.TemporaryDirectory(prefix="mee_slam.") as tmp:
         work = Path(tmp)
         (work / "images").mkdir()
-        keys = select_keyframes(video, size, work / "images", info.frames, keyframe_options,
+        keys = select_keyframes(video, size, work / "images", info.frames, info.fps, keyframe_options,
                                 lambda f, m: report(0.2 * f, m))
         seconds["keyframes"] = seconds.get("keyframes", 0.0) + time.perf_counter() - clock
         if len(keys.names) < 2:

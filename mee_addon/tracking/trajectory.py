@@ -15,8 +15,8 @@ from .. import rotations as rot
 from .register import Registration
 
 LOST, INTERPOLATED, SOLVED = 0, 1, 2
-#: Longest gap (frames) filled by interpolation.
-MAX_INTERPOLATED_GAP = 15
+#: Longest gap (seconds) filled by interpolation.
+MAX_INTERPOLATED_GAP_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -46,8 +46,9 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True)]
 
 
-def build_trajectory(reg: Registration, fps: float, max_gap: int = MAX_INTERPOLATED_GAP) -> Trajectory:
+def build_trajectory(reg: Registration, fps: float, max_gap_s: float = MAX_INTERPOLATED_GAP_S) -> Trajectory:
     n = len(reg.solved)
+    max_gap = int(round(max_gap_s * fps))
     R_wc = np.swapaxes(reg.R_cw, 1, 2).copy()
     p_wc = -np.einsum("nji,nj->ni", reg.R_cw, reg.t_cw)
     status = np.where(reg.solved, SOLVED, LOST).astype(np.int8)
