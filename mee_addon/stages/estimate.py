@@ -5,9 +5,9 @@ poses, on the video's frames) and, when camera tracking has run, ``points.ply`` 
 SLAM-to-world transform in ``calibration.json``. F_est runs once on a flat floor; the floor
 update (supplement 4.2) then follows the feet it found, and if the floor moved anywhere F_est
 runs again with heights measured from that floor. F_est works on a 30 fps clock; a take filmed
-at another rate is read on it and the result put back on the video's frames. Writes ``motion_est.npz`` (the motion on the
-body F_est learned, scaled to the performer's standing head height) and ``contacts_est.npz`` (foot
-contact probabilities and the floor height per frame).
+at another rate is read on it and the result put back on the video's frames. Writes
+``motion_est.npz`` (the motion on the body F_est learned, scaled to the performer's standing
+head height) and ``contacts_est.npz`` (foot contact probabilities and the floor height per frame).
 """
 
 from __future__ import annotations
@@ -73,12 +73,13 @@ def run(take_dir: Path, report: Report) -> dict:
     if np.any(floor != 0.0):
         report(0.6, "estimating again on the updated floor")
         estimate = estimator.estimate(inputs, floor)
+    floor_updates = int(np.count_nonzero(np.diff(floor)))  # on F_est's clock, where each is one step
     estimate, floor = to_video_frames(estimate, floor, model_times, times)
     motion = estimate.motion(skeleton, video_inputs.fps)
     save_motion(folder / "motion_est.npz", motion)
     atomic.write_npz(folder / "contacts_est.npz", time_s=times, contact_prob=estimate.contact_prob, floor_m=floor)
     summary = {"frames": motion.num_frames, "performer_height_m": round(skeleton.stature(), 3),
-               "floor_updates": int(np.count_nonzero(np.diff(floor))),
+               "floor_updates": floor_updates,
                "point_cloud": points is not None, "weights": Path(estimator.path).name,
                "estimated_at_fps": inputs.fps}
     record_stage(folder, "estimate", inputs=["calibrated.npz", "calibration.json", "points.ply"],
