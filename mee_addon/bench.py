@@ -68,6 +68,13 @@ def slam(repeat: int) -> dict:
     return compare_with_plain_pycolmap(repeat)
 
 
+def slam60(repeat: int) -> dict:
+    """Camera tracking of a 5 s clip filmed at 60 fps: PnP on every other frame against every frame."""
+    from .tracking.benchmark import compare_registration_strides
+
+    return compare_registration_strides(repeat)
+
+
 def inference(repeat: int) -> dict:
     """F_est over two minutes of motion (3600 frames) on 2 threads, as one take: frames a second."""
     from .estimation.infer import measure_speed
@@ -75,7 +82,8 @@ def inference(repeat: int) -> dict:
     return measure_speed(looped_demo_motion(120.0), repeat)
 
 
-BENCHMARKS: dict[str, Callable[[int], dict]] = {"keyframes": keyframes, "synth": synth, "slam": slam, "inference": inference}
+BENCHMARKS: dict[str, Callable[[int], dict]] = {"keyframes": keyframes, "synth": synth, "slam": slam, "slam60": slam60,
+                                               "inference": inference}
 
 
 def run_benchmarks(only: list[str] | None = None, repeat: int = 5) -> dict:

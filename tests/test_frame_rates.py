@@ -40,6 +40,8 @@ def test_a_60_fps_take_is_tracked_calibrated_and_estimated_on_its_frames(take_at
     slam = read_stage(take_at_60, "slam")
     # Keyframes are due by time, not frame count: 57 at 60 fps as at 30 (twice as many before).
     assert slam["keyframes"] / (frames / 60.0) < 1.6
+    # PnP places every other frame; the rest are interpolated, and the head error stays that of 30 fps.
+    assert slam["registration_stride"] == 2 and 0.4 < slam["interpolated_fraction"] < 0.6
     metrics = evaluate_take(take_at_60)
     assert metrics["slam_registered_fraction"] == 1.0
     assert metrics["sync_err_ms"] < 5.0 and metrics["wrist_rot_err_deg"] < 2.0

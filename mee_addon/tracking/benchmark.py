@@ -1,8 +1,9 @@
-"""``bench --only slam``: our tracker against a plain pycolmap run on the same short clip.
+"""``bench --only slam``: our tracker against a plain pycolmap run on the same short clip;
+``bench --only slam60``: a 60 fps clip with every other frame placed by PnP, against every frame.
 
 The plain run is what a user would do first: SIFT on every frame with pycolmap's defaults,
-sequential matching with its default overlap, incremental mapping. Both run in the same
-process on the same frames with the same threads, so the ratio holds on a busy machine.
+sequential matching with its default overlap, incremental mapping. Compared runs share the
+process, the frames and the threads (and alternate), so the ratio holds on a busy machine.
 """
 
 from __future__ import annotations
@@ -74,3 +75,30 @@ def compare_with_plain_pycolmap(repeat: int, threads: int | None = None) -> dict
         "plain_pycolmap_s": round(plain_s, 2), "plain_pycolmap_fps": round(frames / plain_s, 2),
         "plain_registered_fraction": round(plain_registered / frames, 3), "speedup": round(plain_s / wall, 1),
     }
+
+
+def compare_registration_strides(repeat: int, threads: int | None = None, fps: float = 60.0) -> dict:
+    """Seconds and accuracy of tracking a clip at ``fps``: PnP on about 30 frames a second (the
+    default) against PnP on every frame, the two runs alternating."""
+    threads = threads or os.cpu_count() or 1
+    pycolmap.logging.minloglevel = pycolmap.logging.FATAL
+    settings = {"default": SolveOptions(threads=threads), "every_frame": SolveOptions(threads=threads, register_fps=fps)}
+    seconds: dict[str, list[float]] = {name: [] for name in settings}
+    result: dict = {"clip_s": CLIP_S, "fps": fps, "threads": threads}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        truth = render_demo_clip(work / "clip.mp4", CLIP_S, seed=1, fps=fps)
+        result["frames"] = len(truth.R_wc)
+        for _ in range(max(1, min(repeat, 3))):
+            for name, options in settings.items():
+                start = time.perf_counter()
+                summary = solve_video(work / "clip.mp4", work / name, options=options)
+                seconds[name].append(time.perf_counter() - start)
+                with np.load(work / name / "camera.npz") as data:
+                    metrics = slam_metrics(dict(data), truth.R_wc, truth.p_wc, 0)
+                result[name] = {"stride": summary["registration_stride"], "register_s": summary["pass_seconds"]["register"],
+                                "rot_err_deg": round(metrics["slam_rot_err_deg"], 3), "pos_err_cm": round(metrics["slam_pos_err_cm"], 3)}
+    for name, runs in seconds.items():
+        result[name] |= {"median_s": round(statistics.median(runs), 2), "runs": len(runs)}
+    result["speedup"] = round(result["every_frame"]["median_s"] / result["default"]["median_s"], 2)
+    return result

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..bench import looped_demo_motion
+from ..motion import resample_motion
 from ..synth import protocol as proto
 from ..synth import stabilise
 from ..synth.head_camera import camera_path
@@ -30,10 +31,10 @@ class DemoClip:
 
 
 def render_demo_clip(out: str | os.PathLike, seconds: float, seed: int = 0, textured: bool = True,
-                     skip_s: float = 0.0, stabilisation: str = "off") -> DemoClip:
-    """Render ``seconds`` of the walk (from ``skip_s`` into it) to the MP4 ``out``, stabilised
-    as ``stabilisation`` (``synth.stabilise.MODES``) says."""
-    motion = proto.place_clip(looped_demo_motion(skip_s + seconds))
+                     skip_s: float = 0.0, stabilisation: str = "off", fps: float = proto.FPS) -> DemoClip:
+    """Render ``seconds`` of the walk (from ``skip_s`` into it) to the MP4 ``out`` at ``fps``,
+    stabilised as ``stabilisation`` (``synth.stabilise.MODES``) says."""
+    motion = proto.place_clip(resample_motion(looped_demo_motion(skip_s + seconds), fps))
     session = proto.Session(motion, 0)
     room = fit_in_room(session, seed, "bundled walk")
     if not textured:

@@ -100,8 +100,10 @@ def _interval(frames: list[np.ndarray], wanted: list[bool], first: KeyView | Non
 
 def register_frames(video: str | os.PathLike, size: tuple[int, int], keyframes: Keyframes,
                     views: dict[int, KeyView], cameras: list[pycolmap.Camera], threads: int = 1,
-                    report: Report | None = None) -> Registration:
-    """Poses of every frame; ``views`` maps the mapped keyframes' video indices to their views."""
+                    report: Report | None = None, stride: int = 1) -> Registration:
+    """Poses of every ``stride``-th frame and of the keyframes; ``views`` maps the mapped
+    keyframes' video indices to their views. The frames between are left to interpolation:
+    at 60 fps and above a head does not turn measurably in a frame, and PnP is most of the cost."""
     n = keyframes.frames
     reg = Registration(np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)), np.full(n, -1), np.zeros(n, bool),
                        np.zeros(n, int))
@@ -115,7 +117,7 @@ def register_frames(video: str | os.PathLike, size: tuple[int, int], keyframes: 
 
     def solve(frames: list[np.ndarray], first: int, last: int | None) -> None:
         """Register frames first.. (the buffer) from the mapped keyframes at its ends."""
-        wanted = [first + k not in views for k in range(len(frames))]
+        wanted = [first + k not in views and (first + k) % stride == 0 for k in range(len(frames))]
         results = _interval(frames, wanted, views.get(first), views.get(last) if last is not None else None, cameras, pool)
         for index, found in enumerate(results, start=first):
             if found is not None:

@@ -39,6 +39,8 @@ MIN_FRAMES = 15
 PRIOR_HFOV_DEG = 90.0
 #: A map holding fewer of the keyframes than this is tried again with denser keyframes.
 MIN_MAP_COVERAGE = 0.8
+#: Frames a second placed by PnP; above it the frames between are interpolated (60 fps: every other).
+REGISTER_FPS = 30.0
 #: Below this fraction of frames with a pose the result is not a trajectory.
 MIN_REGISTERED = 0.2
 _TEXTURE_FIX = ("Film a scene with visible detail (not bare walls) in good light, keep the lens uncovered, "
@@ -53,6 +55,7 @@ class SolveOptions:
     features: int = 1024
     overlap: int = 4
     tracked_points: int = 150  # 3D points followed from each keyframe into its neighbours
+    register_fps: float = REGISTER_FPS  # frames a second placed by PnP, the rest interpolated
 
 
 def parse_intrinsics(text: str) -> dict[str, float]:
@@ -127,7 +130,8 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         for name, (xy, xyz) in keyframe_observations(model, options.tracked_points).items():
             views.setdefault(frame_of[name], KeyView(number, poses[name], xy, xyz))
     cameras = [next(iter(m.cameras.values())) for m in models]
-    reg = register_frames(video, size, keys, views, cameras, threads, lambda f, m: report(0.7 + 0.28 * f, m))
+    stride = registration_stride(info.fps, options.register_fps)
+    reg = register_frames(video, size, keys, views, cameras, threads, lambda f, m: report(0.7 + 0.28 * f, m), stride)
     seconds["register"] = time.perf_counter() - clock
     reg.segment = np.where(reg.segment >= 0, segment_of[reg.segment], -1)
     traj = build_trajectory(reg, info.fps)
@@ -146,10 +150,15 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         "models_merged": int(np.sum(segment_of != np.arange(len(models)))),
         "solved_fraction": float(np.mean(traj.status == SOLVED)),
         "interpolated_fraction": float(np.mean(traj.status == INTERPOLATED)), "registered_fraction": registered,
-        "lost_spans": traj.spans(LOST), "segments": traj.segments(), "camera": camera,
+        "registration_stride": stride, "lost_spans": traj.spans(LOST), "segments": traj.segments(), "camera": camera,
         "K": K.tolist(), "pass_seconds": {k: round(v, 2) for k, v in seconds.items()}, "threads": threads,
         "stabilisation": {"stabilised": info.stabilised, **body.record},
     }
+
+
+def registration_stride(fps: float, register_fps: float = REGISTER_FPS) -> int:
+    """Every how many frames PnP places one: about ``register_fps`` of them a second."""
+    return max(1, int(round(fps / register_fps)))
 
 
 def denser(options: KeyframeOptions) -> KeyframeOptions:
