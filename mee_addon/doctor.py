@@ -18,8 +18,8 @@ DISTRIBUTIONS = {
     "numpy": "numpy", "scipy": "scipy", "cv2": "opencv-contrib-python-headless", "pycolmap": "pycolmap",
     "matplotlib": "matplotlib", "torch": "torch", "safetensors": "safetensors", "roma": "roma",
 }
-#: What each kind of work imports. The pipeline's stages load together, so each needs all of
-#: the capture packages; only estimation needs torch.
+#: What each kind of work imports. The stages before estimation share most of their packages
+#: (a Python has all of them or few), so they are answered together; only estimation needs torch.
 NEEDS = {
     "bvh_and_export": ("numpy",),
     "import_slam_calibrate": ("numpy", "scipy", "cv2", "pycolmap", "matplotlib"),
