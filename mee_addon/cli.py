@@ -225,10 +225,10 @@ def main(argv: list[str] | None = None) -> int:
     except (InputError, OutputError) as exc:
         return _fail(args, str(exc))
     except ModuleNotFoundError as exc:
-        # Inside Blender the extension's wheels may lack what a stage needs (scipy, torch, pycolmap).
-        return _fail(args, f"'{args.command}' needs the Python package '{(exc.name or '').partition('.')[0]}', which {sys.executable} does not have; "
-                           "in Blender, set the MEE Mocap preference 'Engine Python' to a Python that has the engine's "
-                           "packages (python -m mee_addon doctor lists them), or install the package for this Python")
+        # Blender's own Python lacks what the stages need (scipy, torch, pycolmap): say where to get it.
+        from .doctor import missing_package_message
+
+        return _fail(args, missing_package_message(f"'{args.command}'", exc))
     if args.json:
         print(json.dumps(result))
     else:

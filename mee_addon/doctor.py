@@ -50,3 +50,11 @@ def diagnose() -> dict:
     if missing:
         result["fix"] = f"{sys.executable} -m pip install {' '.join(missing)} (versions: requirements.txt)"
     return result
+
+
+def missing_package_message(work: str, exc: ModuleNotFoundError, python: str = sys.executable) -> str:
+    """What to tell a user whose ``work`` stopped on a package this Python lacks."""
+    package = (exc.name or "").partition(".")[0]
+    return (f"{work} needs the Python package '{package}', which {python} does not have; in Blender, set the "
+            "MEE Mocap preference 'Engine Python' to a Python that has the engine's packages "
+            "(python -m mee_addon doctor lists them), or install the package for this Python")

@@ -26,8 +26,6 @@ import bpy
 
 EXTENSION_DIR = Path(__file__).resolve().parents[1]
 POLL_S = 0.2
-
-
 ROOT_PACKAGE = __package__.rpartition(".")[0]
 
 
@@ -160,8 +158,9 @@ def run_stage_now(folder: Path, stage: str) -> str | None:
     except InputError as exc:
         return str(exc)
     except ModuleNotFoundError as exc:
-        return (f"the '{stage}' stage needs the Python package '{(exc.name or '').partition('.')[0]}', which Blender's Python lacks: set the "
-                "MEE Mocap preference 'Engine Python' to a Python that has the engine's packages")
+        from ..mee_addon.doctor import missing_package_message
+
+        return missing_package_message(f"the '{stage}' stage", exc, "Blender's Python")
     return None
 
 
