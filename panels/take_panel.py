@@ -36,18 +36,19 @@ def summary_lines(folder: Path) -> list[Line]:
     return lines
 
 
-def stabilisation_lines(folder: Path) -> list[Line]:
-    """Whether the camera-tracking stage undid GoPro stabilisation, or why the head may be off."""
-    stabilisation = (read_stage(folder, "slam") or {}).get("stabilisation", {})
+def stabilisation_lines(folder: Path, record: dict | None = None) -> list[Line]:
+    """Whether the camera-tracking stage undid GoPro stabilisation, or why the head may be off;
+    ``record`` is its stage_slam.json when the caller has read it already."""
+    stabilisation = (record or read_stage(folder, "slam") or {}).get("stabilisation", {})
     lines = []
     if stabilisation.get("corrected"):
         lines.append((f"Stabilisation undone with the camera's IORI (up to {stabilisation['iori_max_deg']:.1f}°)", "CON_ROTLIKE"))
     return lines + [(warning, "ERROR") for warning in stage_warnings(folder, "slam")]
 
 
-def calibration_lines(folder: Path) -> list[Line]:
-    """The calibration's findings, the gravity sensor's verdict on the vertical, and the segments."""
-    calibration = json.loads((folder / "calibration.json").read_text())
+def calibration_lines(calibration: dict) -> list[Line]:
+    """The calibration's findings (calibration.json), the gravity sensor's verdict on the
+    vertical, and the segments."""
     lines = [("Calibration", "ORIENTATION_GIMBAL")]
     lines += [(f["message"], "ERROR" if f["severity"] == "error" else "INFO") for f in calibration.get("findings", [])]
     vertical = calibration.get("camera", {}).get("vertical_vs_grav")
@@ -82,15 +83,15 @@ def _draw_stages(layout, folder: Path, busy: bool) -> None:
         if record:
             row.label(text=f"{record['seconds']:.1f} s")
         if record and stage == "slam":
-            _labels(layout, stabilisation_lines(folder))
+            _labels(layout, stabilisation_lines(folder, record))
 
 
 def _draw_calibration(layout, folder: Path) -> None:
-    _labels(layout.column(align=True), calibration_lines(folder))
+    calibration = json.loads((folder / "calibration.json").read_text())
+    _labels(layout.column(align=True), calibration_lines(calibration))
     row = layout.row(align=True)
     row.operator("mee.set_segment", icon="TIME")
     row.operator("mee.swap_watches", icon="ARROW_LEFTRIGHT")
-    calibration = json.loads((folder / "calibration.json").read_text())
     for name in calibration.get("plots", []):
         image = bpy.data.images.get(name)
         if image is not None:

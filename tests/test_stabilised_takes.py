@@ -192,7 +192,8 @@ def test_the_panel_says_what_was_undone_and_what_gravity_found(twins, extension)
 
     panel = extension.panels.take_panel
     stabilised, plain = twins["dir"] / "stabilised", twins["dir"] / "plain"
-    lines = panel.stabilisation_lines(stabilised) + panel.calibration_lines(stabilised)
+    calibration = json.loads((stabilised / "calibration.json").read_text())
+    lines = panel.stabilisation_lines(stabilised) + panel.calibration_lines(calibration)
     texts = [text for text, _ in lines]
     assert any(t.startswith("Stabilisation undone with the camera's IORI (up to ") for t in texts)
     assert any(t.startswith("Camera gravity sensor: levelled by it (") for t in texts)
