@@ -11,10 +11,10 @@ from ..mee_addon import rotations as rot
 from ..mee_addon.artefacts import read_calibration, read_import
 from ..mee_addon.motion_io import load_motion
 from ..mee_addon.similarity import Similarity
-from ..mee_addon.take import Take
 from ..mee_addon.tracking.main_segment import main_segment
 from ..mee_addon.tracking.ply import read_ply
 from .action import write_object_motion
+from .keypoint_tracks import find_clip, save_corrections, show_keypoints, show_optimised_motion
 from .performer import add_performer
 
 #: OpenCV cameras look down +z with +y down; Blender's look down -z with +y up.
@@ -74,11 +74,6 @@ def add_point_cloud(path: Path, to_world: Similarity | None = None, name: str = 
     return obj
 
 
-def _clip_of(folder: Path) -> bpy.types.MovieClip | None:
-    video = Take(folder).video_path.resolve()
-    return next((c for c in bpy.data.movieclips if Path(bpy.path.abspath(c.filepath)).resolve() == video), None)
-
-
 def _replace(name: str) -> None:
     """Remove an earlier result of the same name, so re-running a stage does not stack copies."""
     old = bpy.data.objects.get(name)
@@ -122,7 +117,7 @@ def show_camera(folder: Path) -> None:
     to_world = world_from_slam(folder)
     _replace("MEE_HeadCamera")
     _replace("MEE_Points")
-    add_head_camera(R_wc, p_wc, K, (video.width, video.height), clip=_clip_of(folder), to_world=to_world)
+    add_head_camera(R_wc, p_wc, K, (video.width, video.height), clip=find_clip(folder), to_world=to_world)
     if (folder / "points.ply").exists():
         add_point_cloud(folder / "points.ply", to_world=to_world)
 
@@ -148,4 +143,7 @@ def show_estimated_motion(folder: Path) -> None:
 
 
 #: What to put in the scene when a stage has run, by stage name.
-STAGE_RESULTS = {"slam": show_camera, "calibrate": show_calibration, "estimate": show_estimated_motion}
+STAGE_RESULTS = {"slam": show_camera, "calibrate": show_calibration, "estimate": show_estimated_motion,
+                 "keypoints": show_keypoints, "optimise": show_optimised_motion}
+#: What to write from the scene into the take before a stage runs: the animator's marker corrections.
+STAGE_PREPARATIONS = {"optimise": save_corrections}

@@ -140,6 +140,8 @@ class CalibrationSummary:
     vertical_vs_grav: dict[str, Any] | None
     #: Per watch: its clock offset (``sync.offset_s``) and calibration, as written.
     watches: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: The SLAM model (camera.npz ``segment``) the alignment holds for, when it ran.
+    slam_model: int | None = None
 
     @classmethod
     def from_json(cls, d: dict) -> CalibrationSummary:
@@ -154,6 +156,7 @@ class CalibrationSummary:
             world_from_slam=None if fit is None else Similarity.from_json(fit),
             vertical_vs_grav=camera.get("vertical_vs_grav"),
             watches=dict(d.get("watches", {})),
+            slam_model=None if camera.get("slam_model") is None else int(camera["slam_model"]),
         )
 
     def clock_offset_s(self, side: str) -> float:

@@ -73,8 +73,16 @@ def inference(repeat: int) -> dict:
     return measure_speed(looped_demo_motion(120.0), repeat)
 
 
+def optimise(repeat: int) -> dict:
+    """F_opt over a minute of motion (1800 frames) with keypoints of both hands in every frame, 2 threads."""
+    from .optimisation.benchmark import measure_speed
+
+    return measure_speed(looped_demo_motion(60.0), repeat)
+
+
 BENCHMARKS: dict[str, Callable[[int], dict]] = {"keyframes": keyframes, "synth": synth, "slam": slam,
-                                               "slam_street": slam_street, "slam60": slam60, "inference": inference}
+                                               "slam_street": slam_street, "slam60": slam60, "inference": inference,
+                                               "optimise": optimise}
 
 
 def run_benchmarks(only: list[str] | None = None, repeat: int = 5) -> dict:

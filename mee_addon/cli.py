@@ -119,6 +119,23 @@ def _train(args: argparse.Namespace) -> dict:
                               two_stage=not args.single_stage, archive=args.data, threads=args.threads)
 
 
+def _training_arguments(p: argparse.ArgumentParser, minutes: float, steps: int) -> None:
+    """What both trainings take: where to write, the schedule, the seed, the data, the threads."""
+    p.add_argument("--out", required=True, help="checkpoint to write (.safetensors), the best on validation")
+    p.add_argument("--minutes", type=float, default=minutes, help=f"wall-time cap; the schedule shortens to fit (default {minutes:g})")
+    p.add_argument("--steps", type=int, default=steps, help=f"optimiser steps of the schedule (default {steps})")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--data", default=None, help="the Bandai Namco archive (default: ../shared/data/bandai-namco-motion.tar.xz)")
+    p.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+
+
+def _train_manifold(args: argparse.Namespace) -> dict:
+    from .optimisation.manifold_train import train_manifold_from_archive
+
+    return train_manifold_from_archive(args.out, args.minutes, seed=args.seed, steps=args.steps, archive=args.data,
+                                       threads=args.threads)
+
+
 def _eval_bvh(args: argparse.Namespace) -> dict:
     from .estimation.evaluate import evaluate_bvh
 
@@ -203,15 +220,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_bench)
 
     p = sub.add_parser("train", help="train the motion estimator F_est on the Bandai Namco clips (CPU, about an hour)")
-    p.add_argument("--out", required=True, help="checkpoint to write (.safetensors), the best on validation")
-    p.add_argument("--minutes", type=float, default=62.0, help="wall-time cap; the schedule shortens to fit (default 62)")
-    p.add_argument("--steps", type=int, default=5000, help="optimiser steps of the schedule (default 5000)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--data", default=None, help="the Bandai Namco archive (default: ../shared/data/bandai-namco-motion.tar.xz)")
+    _training_arguments(p, minutes=62.0, steps=5000)
     p.add_argument("--no-dual", action="store_true", help="ablation: heading-normalised input only")
     p.add_argument("--single-stage", action="store_true", help="ablation: no end-effector stage")
-    p.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     p.set_defaults(run=_train)
+
+    p = sub.add_parser("train-manifold", help="train F_opt's motion manifold (the autoencoder) on F_est's training clips (CPU, under an hour)")
+    _training_arguments(p, minutes=55.0, steps=4000)
+    p.set_defaults(run=_train_manifold)
 
     p = sub.add_parser("eval-bvh", help="synthesise a clip's sensor inputs, estimate the motion, score it against the clip")
     p.add_argument("--bvh", required=True)

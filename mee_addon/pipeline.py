@@ -57,6 +57,13 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
     Stage("estimate", "Estimate Motion", "estimate", inputs=("calibrated.npz",),
           optional_inputs=("calibration.json", "points.ply"), outputs=("motion_est.npz", "contacts_est.npz"),
           packages=("scipy", "torch", "safetensors", "roma"), description="Full-body motion from the calibrated sensors"),
+    Stage("keypoints", "Find Hands", "keypoints", inputs=("take.json", "camera.npz", "calibration.json", "motion_est.npz"),
+          outputs=("keypoints.json",), packages=("cv2",),
+          description="Each hand's wrist in every frame of the head camera's video"),
+    Stage("optimise", "Optimise Motion", "optimise",
+          inputs=("motion_est.npz", "contacts_est.npz", "keypoints.json", "camera.npz", "calibration.json"),
+          outputs=("motion_opt.npz",), packages=("torch", "safetensors", "roma"),
+          description="Refine the motion in the learned manifold so the wrists meet the hand keypoints"),
 )}
 
 

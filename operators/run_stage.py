@@ -7,7 +7,8 @@ from pathlib import Path
 import bpy
 from bpy.props import StringProperty
 
-from ..bl_scene.take_scene import STAGE_RESULTS
+from ..bl_scene.take_scene import STAGE_PREPARATIONS, STAGE_RESULTS
+from ..mee_addon.errors import InputError
 from ..mee_addon.stages import STAGES
 from . import jobs
 from .import_take import TAKE_PROP
@@ -36,6 +37,14 @@ class MEE_OT_run_stage(bpy.types.Operator):
             return {"CANCELLED"}
         folder = Path(context.scene[TAKE_PROP])
         show = STAGE_RESULTS.get(self.stage)
+        prepare = STAGE_PREPARATIONS.get(self.stage)
+        try:
+            changed = prepare(folder) if prepare else None
+        except InputError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        if changed and any(changed.values()):
+            self.report({"INFO"}, "keypoints from your markers: " + ", ".join(f"{n} {k}" for k, n in changed.items() if n))
         if bpy.app.background:
             error = jobs.run_stage_now(folder, self.stage)
             if error:

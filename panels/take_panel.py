@@ -81,6 +81,10 @@ def _draw_stages(layout, folder: Path, busy: bool) -> None:
             row.label(text=f"{record.seconds:.1f} s")
         if record and stage.name == "slam":
             _labels(layout, stabilisation_lines(folder, record))
+        if record and stage.name == "optimise":
+            row = layout.row(align=True)
+            row.operator("mee.use_motion", text="Estimated", icon="ARMATURE_DATA").which = "estimated"
+            row.operator("mee.use_motion", text="Optimised", icon="POSE_HLT").which = "optimised"
 
 
 def _draw_calibration(layout, calibration: CalibrationSummary) -> None:

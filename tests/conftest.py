@@ -49,6 +49,19 @@ def short_take(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def take_at_60(short_take, tmp_path_factory):
+    """The short take filmed at 60 fps, as GoPros often are, through every stage."""
+    from mee_addon.stages import STAGES, run_stage
+    from mee_addon.synth.session import synthesise
+
+    take = tmp_path_factory.mktemp("fps60") / "take"
+    synthesise(short_take["dir"].parent / "short.bvh", take, seed=3, fps=60.0)
+    for stage in STAGES:
+        run_stage(take, stage, lambda fraction, message: None)
+    return take
+
+
+@pytest.fixture(scope="session")
 def extension(blender):
     """The checkout registered in the bpy module as Blender would, unregistered at the end."""
     import importlib

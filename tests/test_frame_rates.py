@@ -14,19 +14,9 @@ from mee_addon.artefacts import read_stage_record
 from mee_addon.errors import InputError
 from mee_addon.evaluation import evaluate_take
 from mee_addon.motion_io import load_motion
-from mee_addon.stages import STAGES, run_stage
-from mee_addon.synth.session import synthesise
+from mee_addon.stages import run_stage
 
 QUIET = lambda fraction, message: None  # noqa: E731
-
-
-@pytest.fixture(scope="module")
-def take_at_60(short_take, tmp_path_factory):
-    take = tmp_path_factory.mktemp("fps60") / "take"
-    synthesise(short_take["dir"].parent / "short.bvh", take, seed=3, fps=60.0)
-    for stage in STAGES:
-        run_stage(take, stage, QUIET)
-    return take
 
 
 def test_a_60_fps_take_is_tracked_calibrated_and_estimated_on_its_frames(take_at_60):

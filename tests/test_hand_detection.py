@@ -67,3 +67,13 @@ def test_the_skin_colour_detector_never_loads_mediapipe():
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["skin", "colour", "False"]
+
+
+def test_the_real_hands_wrist_and_centre_are_given_in_the_frames_pixels(first_aria_frame):
+    """The raised hand in the lower left corner: its wrist below its centre (fingers up), both in
+    that corner, and labelled as the wearer's hand (MediaPipe's selfie labels turned round)."""
+    height, width = first_aria_frame.shape[:2]
+    (hand,) = MediaPipeHandDetector().keypoints(first_aria_frame)
+    assert hand.wrist[0] < width / 2 and hand.wrist[1] > height / 2
+    assert hand.centre[1] < hand.wrist[1] and np.linalg.norm(hand.centre - hand.wrist) < 0.2 * width
+    assert hand.handedness in ("left", "right") and 0.0 < hand.score <= 1.0

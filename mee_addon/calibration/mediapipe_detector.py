@@ -25,12 +25,15 @@ import numpy as np
 
 from ..doctor import OPTIONAL
 from ..errors import InputError
+from ..keypoints.detections import Detection
 from .hands import Hand
 
 #: Each view is resized to this width (aspect kept) before MediaPipe sees it.
 VIEW_WIDTH = 640
 #: Views as (x0, y0, x1, y1) shares of the frame: the whole, then the lower half's two halves.
 VIEWS = ((0.0, 0.0, 1.0, 1.0), (0.0, 0.5, 0.5, 1.0), (0.5, 0.5, 1.0, 1.0))
+#: MediaPipe reports only hands it is sure of and says not how sure: the confidence given its keypoints.
+MEDIAPIPE_SCORE = 0.9
 #: Two boxes are one hand when their intersection covers this share of the smaller.
 SAME_HAND_OVERLAP = 0.5
 
@@ -67,21 +70,43 @@ class MediaPipeHandDetector:
         for tracker in self._trackers:
             weakref.finalize(self, tracker.close)
 
-    def detect(self, frame_bgr: np.ndarray) -> list[Hand]:
+    def _landmarks(self, frame_bgr: np.ndarray) -> list[tuple[np.ndarray, str | None]]:
+        """Every view's hands as (21 landmark positions in pixels of the frame, MediaPipe's label)."""
         height, width = frame_bgr.shape[:2]
-        boxes: list[np.ndarray] = []  # (x0, y0, x1, y1) in shares of the frame
+        found = []
         for (x0, y0, x1, y1), tracker in zip(VIEWS, self._trackers, strict=True):
             view = frame_bgr[int(y0 * height):int(y1 * height), int(x0 * width):int(x1 * width)]
             scale = VIEW_WIDTH / view.shape[1]
             view = cv2.resize(view, (VIEW_WIDTH, max(int(round(view.shape[0] * scale)), 1)),
                               interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
             result = tracker.process(cv2.cvtColor(view, cv2.COLOR_BGR2RGB))
-            for landmarks in result.multi_hand_landmarks or []:
+            labels = [h.classification[0].label for h in result.multi_handedness or []]
+            for k, landmarks in enumerate(result.multi_hand_landmarks or []):
                 points = np.clip([(p.x, p.y) for p in landmarks.landmark], 0.0, 1.0)
-                lo, hi = points.min(axis=0), points.max(axis=0)
-                boxes.append(np.array([x0 + lo[0] * (x1 - x0), y0 + lo[1] * (y1 - y0),
-                                       x0 + hi[0] * (x1 - x0), y0 + hi[1] * (y1 - y0)]))
+                pixels = np.stack([(x0 + points[:, 0] * (x1 - x0)) * width, (y0 + points[:, 1] * (y1 - y0)) * height], axis=1)
+                found.append((pixels, labels[k] if k < len(labels) else None))
+        return found
+
+    def detect(self, frame_bgr: np.ndarray) -> list[Hand]:
+        height, width = frame_bgr.shape[:2]
+        boxes = [np.r_[pixels.min(axis=0) / (width, height), pixels.max(axis=0) / (width, height)]
+                 for pixels, _ in self._landmarks(frame_bgr)]
         return [Hand(score=1.0, area=_area(box)) for box in _distinct(boxes)]
+
+    def keypoints(self, frame_bgr: np.ndarray) -> list[Detection]:
+        """Each hand's wrist (landmark 0) and the middle of its landmarks, one per hand.
+
+        MediaPipe labels handedness as if the picture were a mirrored selfie; a head camera's is
+        not mirrored, so its "Left" is the wearer's right hand."""
+        height, width = frame_bgr.shape[:2]
+        seen = self._landmarks(frame_bgr)
+        boxes = [np.r_[pixels.min(axis=0) / (width, height), pixels.max(axis=0) / (width, height)] for pixels, _ in seen]
+        out = []
+        for box in _distinct(boxes):
+            pixels, label = seen[next(k for k, b in enumerate(boxes) if b is box)]
+            handedness = {"Left": "right", "Right": "left"}.get(label or "")
+            out.append(Detection(pixels[0], pixels.mean(axis=0), MEDIAPIPE_SCORE, handedness))
+        return out
 
 
 def _area(box: np.ndarray) -> float:

@@ -27,6 +27,7 @@ from .dataset import MotionSet
 from .features import BODY_JOINTS, HEAD, input_features, targets_from_truth
 from .kinematics import forward_kinematics
 from .model import FEst, ModelConfig
+from .schedule import optimiser_step, scheduled_lr
 
 SENSOR_JOINTS = [HEAD, 20, 21]  # head, left wrist, right wrist
 TOES = [10, 11]
@@ -206,15 +207,10 @@ def train(
         progress = max(step / recipe.steps, elapsed / budget)
         if progress >= 1.0:
             break
-        lr = recipe.lr * min(1.0, (step + 1) / recipe.warmup) * 0.5 * (1 + math.cos(math.pi * progress))
-        for group in opt.param_groups:
-            group["lr"] = lr
+        lr = scheduled_lr(recipe.lr, recipe.warmup, step, progress)
         starts = train_src.starts[torch.randint(len(train_src.starts), (recipe.batch,), generator=gen)]
         total, parts, mpjpe = losses(model, *simulate(train_src.gather(starts), cfg, gen))
-        opt.zero_grad(set_to_none=True)
-        total.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        opt.step()
+        optimiser_step(opt, model, total, lr)
         step += 1
         if step % 50 == 0:
             log(f"step {step} {elapsed:.0f}s lr {lr:.2e} loss {float(total):.4f} mpjpe {100 * float(mpjpe):.2f}cm "

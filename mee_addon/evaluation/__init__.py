@@ -16,13 +16,14 @@ from ..artefacts import read_stage_record
 from ..calibration.evaluate import evaluate_calibration
 from ..errors import InputError
 from ..estimation.metrics import evaluate_take_motion
+from ..keypoints.evaluate import evaluate_seen_wrists
 from ..stages import STAGES
 from ..tracking.accuracy import evaluate_slam
 
 Evaluator = Callable[[Path, dict, str], dict]
 
 #: Evaluators in pipeline order; each gets (take folder, ground truth arrays, "est" or "opt").
-EVALUATORS: list[Evaluator] = [evaluate_slam, evaluate_calibration, evaluate_take_motion]
+EVALUATORS: list[Evaluator] = [evaluate_slam, evaluate_calibration, evaluate_take_motion, evaluate_seen_wrists]
 
 
 def load_ground_truth(take: Path) -> dict[str, np.ndarray]:

@@ -1,0 +1,95 @@
+"""F_opt on a known motion: a wrong arm pulled back to where the camera saw the wrist, the
+rest of the take left exactly as estimated, an animator's marker trusted above detections,
+and a window that cannot be fitted kept at the estimate."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mee_addon.bvh import read_bvh
+from mee_addon.estimation.dataset import contact_labels
+from mee_addon.motion import Motion
+from mee_addon.optimisation.benchmark import bent_elbow, stick_camera_cues
+from mee_addon.optimisation.cues import USER_WEIGHT
+from mee_addon.optimisation.manifold_checkpoint import load_manifold
+from mee_addon.optimisation.model_clock import refine_at_any_rate
+from mee_addon.optimisation.refine import RefineSettings, refine_motion
+from mee_addon.retarget import retarget
+from mee_addon.skeleton import SMPL_JOINTS
+
+CLIP = Path(__file__).parent / "data" / "bandai" / "dataset-2_walk-turn-left_active_005.bvh"
+WRIST = SMPL_JOINTS.index("right_wrist")
+FOCAL = 290.0
+
+
+@pytest.fixture(scope="module")
+def manifold():
+    return load_manifold()[0]
+
+
+@pytest.fixture(scope="module")
+def truth() -> Motion:
+    return retarget(read_bvh(CLIP))
+
+
+def _wrist_error(motion: Motion, truth: Motion, frames) -> float:
+    return float(np.linalg.norm(motion.joint_positions()[frames, WRIST] - truth.joint_positions()[frames, WRIST], axis=-1).mean())
+
+
+def test_the_wrist_moves_to_its_keypoints_and_the_frames_without_any_keep_the_estimate(manifold, truth):
+    estimate = bent_elbow(truth)
+    seen = np.arange(20, 60)
+    cues = stick_camera_cues(truth, seen, points=(1, 3))
+    contact = contact_labels(truth.joint_positions(), truth.fps).astype(float)
+    result = refine_motion(manifold, estimate, contact, cues)
+    refined = result.applied(estimate)
+    before, after = _wrist_error(estimate, truth, seen), _wrist_error(refined, truth, seen)
+    assert before > 0.08 and after < 0.5 * before, f"wrist error {100 * before:.1f} -> {100 * after:.1f} cm"
+    assert result.summary["reprojection_px_end"] < 0.3 * result.summary["reprojection_px_start"]
+    assert not result.summary["diverged_windows"]
+    # Windows that hold no keypoint are the estimate exactly, whatever the manifold would make of them.
+    far = np.arange(130, truth.num_frames)
+    assert np.array_equal(refined.root_translation[far], estimate.root_translation[far])
+    assert np.array_equal(refined.local_rotations[far], estimate.local_rotations[far])
+    # No seam where the optimised stretch fades out: frame-to-frame motion stays that of the estimate.
+    step = np.linalg.norm(np.diff(refined.joint_positions()[:, WRIST], axis=0), axis=-1)
+    assert step.max() < np.linalg.norm(np.diff(estimate.joint_positions()[:, WRIST], axis=0), axis=-1).max() + 0.02
+
+
+def test_a_marker_the_animator_set_outweighs_the_detections_around_it(manifold, truth):
+    seen = np.arange(20, 60)
+    cues = stick_camera_cues(truth, seen, points=(1, 3))
+    # The animator drags frame 40's hand (its wrist and centre markers) 40 pixels to the right;
+    # detections elsewhere stay.
+    frame = 40
+    for point in (1, 3):
+        moved = cues.rays[frame, point] + np.array([40.0 / FOCAL, 0.0, 0.0])
+        cues.rays[frame, point] = moved / np.linalg.norm(moved)
+        cues.weight[frame, point] = USER_WEIGHT
+    contact = contact_labels(truth.joint_positions(), truth.fps).astype(float)
+    refined = refine_motion(manifold, truth, contact, cues).applied(truth)
+    d = np.einsum("ji,j->i", cues.R_wc[frame], refined.joint_positions()[frame, WRIST] - cues.p_wc[frame])
+    start = np.einsum("ji,j->i", cues.R_wc[frame], truth.joint_positions()[frame, WRIST] - cues.p_wc[frame])
+    shift_px = FOCAL * (d[0] / d[2] - start[0] / start[2])
+    assert shift_px > 20.0, f"the wrist's projection moved {shift_px:.1f} px of 40"
+
+
+def test_a_window_that_cannot_be_fitted_keeps_the_estimate_and_is_reported(manifold, truth):
+    estimate = bent_elbow(truth)
+    cues = stick_camera_cues(truth, np.arange(20, 60), points=(1, 3))
+    contact = contact_labels(truth.joint_positions(), truth.fps).astype(float)
+    result = refine_motion(manifold, estimate, contact, cues, RefineSettings(max_change_m=0.001))
+    assert result.summary["diverged_windows"]
+    assert not result.root.any() and not result.rotation.any()
+
+
+def test_a_60_fps_take_is_optimised_on_the_manifolds_30_fps_clock(manifold, truth):
+    at60 = Motion(truth.skeleton, 60.0, np.repeat(truth.root_translation, 2, 0), np.repeat(truth.local_rotations, 2, 0))
+    estimate = bent_elbow(at60)
+    seen = np.arange(40, 120)
+    cues = stick_camera_cues(at60, seen, points=(1, 3))
+    contact = contact_labels(at60.joint_positions(), 60.0).astype(float)
+    result = refine_at_any_rate(manifold, estimate, contact, cues)
+    assert result.summary["optimised_at_fps"] == 30.0 and result.root.shape == (at60.num_frames, 3)
+    assert _wrist_error(result.applied(estimate), at60, seen) < 0.5 * _wrist_error(estimate, at60, seen)
