@@ -1,10 +1,21 @@
-"""Sidebar UI: View3D > Sidebar > MEE."""
+"""Sidebar UI: View3D > Sidebar > MEE, and the keypoint overlay in the viewport."""
 
 import bpy
 
+from . import keypoint_overlay
 from .main_panel import MEE_PT_main
 from .take_panel import MEE_PT_take
 
 CLASSES = (MEE_PT_main, MEE_PT_take)
 
-register, unregister = bpy.utils.register_classes_factory(CLASSES)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
+
+
+def register() -> None:
+    _register_classes()
+    keypoint_overlay.register()
+
+
+def unregister() -> None:
+    keypoint_overlay.unregister()
+    _unregister_classes()

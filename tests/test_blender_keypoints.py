@@ -91,3 +91,24 @@ def test_the_estimate_stays_beside_the_optimised_motion_and_a_switch_shows_eithe
     optimised = load_motion(take_in_blender / "motion_opt.npz")
     got = extension.bl_scene.armature.joint_positions(performer, [frame + 1])[0]
     assert np.abs(got - optimised.joint_positions()[frame]).max() < 1e-3
+
+
+def test_the_overlay_shows_the_shown_motions_wrists_and_the_keypoints_of_the_current_frame(take_in_blender, extension):
+    overlay = extension.panels.keypoint_overlay
+    keypoints = read_keypoints(take_in_blender / "keypoints.json")
+    frame = int(np.flatnonzero(keypoints.hands["right"].present)[0])
+    scene = bpy.context.scene
+    scene.frame_set(frame + 1)
+    points = overlay.points_now(scene)
+    kinds = {p.label: p.kind for p in points}
+    assert kinds["right wrist"] == "motion" and kinds["right wrist keypoint"] == SOURCES[keypoints.hands["right"].source[frame]]
+    optimised = load_motion(take_in_blender / "motion_opt.npz").joint_positions()[frame, RIGHT_WRIST]
+    assert next(p for p in points if p.label == "right wrist").position == pytest.approx(optimised)
+    view = read_head_view(take_in_blender)
+    keypoint = next(p for p in points if p.label == "right wrist keypoint").position
+    at = np.tile(keypoint, (len(view.seen), 1, 1))
+    assert view.project(at)[frame, 0] == pytest.approx(keypoints.hands["right"].wrist[frame], abs=1e-3)
+    assert bpy.ops.mee.use_motion(which="estimated") == {"FINISHED"}
+    estimated = load_motion(take_in_blender / "motion_est.npz").joint_positions()[frame, RIGHT_WRIST]
+    assert next(p for p in overlay.points_now(scene) if p.label == "right wrist").position == pytest.approx(estimated)
+    assert overlay._handle is None  # nothing is drawn in background Blender

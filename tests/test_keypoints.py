@@ -158,3 +158,20 @@ def test_markers_the_animator_moved_added_or_disabled_become_user_keypoints_or_g
     assert left.wrist[3].tolist() == [142.0, 201.0] and left.centre[3].tolist() == [151.0, 191.0]
     assert not right.present[7] and SOURCES[right.source[9]] == "user" and right.confidence[9] == 1.0
     assert keypoints.hands["left"].wrist[3].tolist() == [102.0, 201.0]  # the original is untouched
+
+
+def test_the_overlay_puts_each_keypoint_on_its_pixel_and_each_wrist_where_the_motion_has_it():
+    from mee_addon.keypoints.head_view import HeadView
+    from mee_addon.keypoints.overlay import COLOURS, overlay_points
+
+    frames = 12
+    R = np.repeat(np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])[None], frames, 0)
+    view = HeadView(R, np.tile([0.0, 0.0, 1.6], (frames, 1)), np.ones(frames, dtype=bool), WIDE)
+    wrists = np.tile([[0.2, 0.4, 1.2], [-0.2, 0.4, 1.2]], (frames, 1, 1))
+    points = overlay_points(view, _keypoints(frames), wrists, 3)
+    kinds = {(p.kind, p.label) for p in points}
+    assert kinds == {("motion", "left wrist"), ("motion", "right wrist"), ("tracked", "left wrist keypoint")}
+    keypoint = next(p for p in points if p.kind == "tracked")
+    assert view.project(np.tile(keypoint.position, (frames, 1, 1)))[3, 0] == pytest.approx([102.0, 201.0], abs=1e-6)
+    assert next(p for p in points if p.label == "right wrist").position.tolist() == [-0.2, 0.4, 1.2]
+    assert set(COLOURS) >= {p.kind for p in points} and overlay_points(view, _keypoints(frames), wrists, 99) == []

@@ -93,3 +93,40 @@ def test_a_60_fps_take_is_optimised_on_the_manifolds_30_fps_clock(manifold, trut
     result = refine_at_any_rate(manifold, estimate, contact, cues)
     assert result.summary["optimised_at_fps"] == 30.0 and result.root.shape == (at60.num_frames, 3)
     assert _wrist_error(result.applied(estimate), at60, seen) < 0.5 * _wrist_error(estimate, at60, seen)
+
+
+def test_another_cameras_3d_joints_on_its_own_clock_and_axes_pull_the_arm_back(manifold, truth, tmp_path):
+    from mee_addon.optimisation.cues import POINTS, WristCues
+    from mee_addon.optimisation.third_person import read_third_person
+    from mee_addon.rotations import axis_angle_to_quat, quat_to_matrix
+
+    estimate = bent_elbow(truth)
+    pos = truth.joint_positions()[:, :22]
+    # A pose estimator 3 m away: its own axes (turned 70 degrees and tilted), its own origin,
+    # 2 cm of noise, a clock 0.4 s ahead of the head video's, frames 30-90 of the take only.
+    R = quat_to_matrix(axis_angle_to_quat(np.array([0.3, 0.1, 1.2])))
+    rng = np.random.default_rng(4)
+    frames = np.arange(30, 90)
+    seen = (pos[frames] - [0.0, 3.0, 0.0]) @ R + rng.normal(0, 0.02, (len(frames), 22, 3))
+    np.savez(tmp_path / "third_person.npz", joint_names=np.array(SMPL_JOINTS[:22]), positions=seen,
+             time_s=frames / truth.fps + 0.4, offset_s=np.array(0.4))
+    third = read_third_person(tmp_path / "third_person.npz", truth.num_frames, truth.fps, estimate.joint_positions())
+    assert third.frames_with_cue.sum() == len(frames) and third.frames_with_cue[frames].all()
+    assert np.abs(third.camera_R - R).max() < 0.05  # the camera's axes found from the estimate alone
+    no_keypoints = WristCues(np.zeros((truth.num_frames, len(POINTS), 3)), np.zeros((truth.num_frames, len(POINTS))),
+                             np.broadcast_to(np.eye(3), (truth.num_frames, 3, 3)), np.zeros((truth.num_frames, 3)), FOCAL)
+    contact = contact_labels(truth.joint_positions(), truth.fps).astype(float)
+    result = refine_motion(manifold, estimate, contact, no_keypoints, third=third)
+    before, after = _wrist_error(estimate, truth, frames), _wrist_error(result.applied(estimate), truth, frames)
+    assert after < 0.5 * before, f"wrist error {100 * before:.1f} -> {100 * after:.1f} cm"
+
+
+def test_a_third_person_file_with_the_wrong_arrays_is_refused_naming_it(tmp_path, truth):
+    from mee_addon.errors import InputError
+    from mee_addon.optimisation.third_person import read_third_person
+
+    np.savez(tmp_path / "third_person.npz", joint_names=np.array(["pelvis", "nose"]), positions=np.zeros((3, 2, 3)),
+             time_s=np.arange(3.0), offset_s=np.array(0.0))
+    with pytest.raises(InputError) as err:
+        read_third_person(tmp_path / "third_person.npz", truth.num_frames, truth.fps, truth.joint_positions())
+    assert "third_person.npz" in str(err.value) and "'nose'" in str(err.value)

@@ -11,6 +11,8 @@ reaches the result and a window left alone is the estimate exactly. The loss of 
 - contact: foot joints' speed where F_est saw the foot planted (no skating);
 - closeness: joints' mean distance from the estimate, which fits the watches; the head's
   distance from it on its own, heavier, since the camera measured where the head is;
+- third person (φ_T, when another camera's pose estimate is given): each joint's position
+  relative to the pelvis against that camera's, under a Cauchy loss of ``third_person_m``;
 - regulariser: the latent's squared distance from where it started.
 
 Windows are blended with the estimate's weights sin^2 (they sum to one at every frame), so no
@@ -35,6 +37,7 @@ from ..rotations import axis_angle_to_quat, quat_multiply, quat_to_matrix
 from ..skeleton import SMPL_JOINTS
 from .cues import WristCues
 from .manifold import BODY_PARENTS, MotionManifold, to_windows, to_world
+from .third_person import ThirdPersonCues
 
 BODY = len(BODY_PARENTS)
 WRISTS = [SMPL_JOINTS.index("left_wrist"), SMPL_JOINTS.index("right_wrist")]
@@ -60,6 +63,9 @@ class RefineSettings:
     #: The scale starts this many times wider and narrows to ``robust_rad`` over the steps
     #: (graduated non-convexity): a wrist hundreds of pixels off still feels its keypoint.
     robust_start: float = 10.0
+    #: Weight of the third-person cues (φ_T), and their Cauchy scale (metres).
+    third_person: float = 5.0
+    third_person_m: float = 0.05
     min_cue_frames: int = 5
     max_change_m: float = 1.5
 
@@ -82,6 +88,12 @@ class RefineResult:
         return Motion(motion.skeleton, motion.fps, motion.root_translation + self.root, quats)
 
 
+def _third_person_loss(pos: torch.Tensor, relative: torch.Tensor, weight: torch.Tensor, scale_m: float) -> torch.Tensor:
+    """Cauchy loss of pelvis-relative joints against the other camera's, per window (B,)."""
+    distance = ((pos - pos[:, :, :1]) - relative).norm(dim=-1) / scale_m
+    return (torch.log1p(distance**2) * weight).sum((1, 2)) / weight.sum((1, 2)).clamp_min(1e-6)
+
+
 def _window_losses(pos: torch.Tensor, points: torch.Tensor, est_pos: torch.Tensor, z: torch.Tensor, z0: torch.Tensor,
                    rays: torch.Tensor, weight: torch.Tensor, R_wc: torch.Tensor, p_wc: torch.Tensor, planted: torch.Tensor,
                    fps: float, robust_rad: float) -> dict[str, torch.Tensor]:
@@ -100,14 +112,16 @@ def _window_losses(pos: torch.Tensor, points: torch.Tensor, est_pos: torch.Tenso
 
 def refine_motion(model: MotionManifold, motion: Motion, contact_prob: np.ndarray, cues: WristCues,
                   settings: RefineSettings | None = None,
-                  report: Callable[[float, str], None] = lambda *_: None) -> RefineResult:
-    """How to move ``motion`` (the estimate, on the manifold's 30 fps clock) where ``cues`` have weight."""
+                  report: Callable[[float, str], None] = lambda *_: None, third: ThirdPersonCues | None = None) -> RefineResult:
+    """How to move ``motion`` (the estimate, on the manifold's 30 fps clock) where ``cues`` (the
+    head camera's keypoints) or ``third`` (another camera's 3D joints) have weight."""
     settings = settings or RefineSettings()
     frames, window = motion.num_frames, model.cfg.window
     starts = window_starts(frames, window, 2)
     index = np.clip(starts[:, None] + np.arange(window), 0, frames - 1)
     inside = (starts[:, None] + np.arange(window) >= 0) & (starts[:, None] + np.arange(window) < frames)
-    cue_frames = (cues.weight[index] > 0).any(-1) & inside
+    with_cue = cues.frames_with_cue | (third.frames_with_cue if third is not None else False)
+    cue_frames = with_cue[index] & inside
     chosen = np.flatnonzero(cue_frames.sum(1) >= settings.min_cue_frames)
     summary: dict = {"windows": len(starts), "windows_with_cues": len(chosen), "settings": settings.to_json()}
     if not len(chosen):
@@ -122,6 +136,9 @@ def refine_motion(model: MotionManifold, motion: Motion, contact_prob: np.ndarra
     rays, weight = torch.tensor(cues.rays, dtype=f32)[idx], torch.tensor(cues.weight, dtype=f32)[idx]
     weight = weight * torch.tensor(inside[chosen], dtype=f32)[..., None]
     R_wc, p_wc = torch.tensor(cues.R_wc, dtype=f32)[idx], torch.tensor(cues.p_wc, dtype=f32)[idx]
+    if third is not None:
+        third_rel = torch.tensor(third.relative, dtype=f32)[idx]
+        third_weight = torch.tensor(third.weight, dtype=f32)[idx] * torch.tensor(inside[chosen], dtype=f32)[..., None]
     with torch.no_grad():
         windows, frame = to_windows(root, local, planted[..., :2].clone())
         z0 = model.encode(windows)
@@ -143,13 +160,16 @@ def refine_motion(model: MotionManifold, motion: Motion, contact_prob: np.ndarra
         return new_root, new_rot, pos, cue_points(pos, glob)
 
     def losses(z: torch.Tensor, pos: torch.Tensor, points: torch.Tensor, widen: float = 1.0) -> dict[str, torch.Tensor]:
-        return _window_losses(pos, points, est_pos, z, z0, rays, weight, R_wc, p_wc, planted, motion.fps, settings.robust_rad * widen)
+        parts = _window_losses(pos, points, est_pos, z, z0, rays, weight, R_wc, p_wc, planted, motion.fps, settings.robust_rad * widen)
+        parts["third_person"] = (_third_person_loss(pos, third_rel, third_weight, settings.third_person_m * widen)
+                                 if third is not None else torch.zeros_like(parts["reprojection"]))
+        return parts
 
     with torch.no_grad():
         start_losses = losses(z0, est_pos, cue_points(est_pos, est_glob))
     z = z0.clone().requires_grad_(True)
     opt = torch.optim.Adam([z], lr=settings.lr)
-    terms = ("reprojection", "contact", "closeness", "head", "regulariser")
+    terms = ("reprojection", "third_person", "contact", "closeness", "head", "regulariser")
     for step in range(settings.steps):
         _, _, pos, points = compose(z)
         parts = losses(z, pos, points, settings.robust_start ** (1.0 - step / max(settings.steps - 1, 1)))
@@ -162,8 +182,10 @@ def refine_motion(model: MotionManifold, motion: Motion, contact_prob: np.ndarra
     with torch.no_grad():
         new_root, new_rot, pos, points = compose(z)
         end_losses = losses(z, pos, points)
-    change = (pos - est_pos).norm(dim=-1).amax((1, 2))
-    worse = end_losses["reprojection"] > 1.05 * start_losses["reprojection"] + 1e-3  # a window already met may wobble
+    frames_in = torch.tensor(inside[chosen])[..., None]
+    change = torch.where(frames_in, (pos - est_pos).norm(dim=-1), 0.0).amax((1, 2))
+    fit_start = start_losses["reprojection"] + start_losses["third_person"]
+    worse = end_losses["reprojection"] + end_losses["third_person"] > 1.05 * fit_start + 1e-3  # a window already met may wobble
     bad = ~torch.isfinite(pos).all(-1).all(-1).all(-1) | worse | (change > settings.max_change_m)
     delta_root = torch.where(bad[:, None, None], 0.0, new_root - root).double().numpy()
     delta_rot = rt.matrix_to_axis_angle(new_rot @ local.transpose(-1, -2))
