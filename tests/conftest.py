@@ -10,7 +10,6 @@ from mee_addon.bvh import read_bvh
 from mee_addon.data import DEMO_BVH
 
 ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
 BANDAI_DIR = Path(__file__).resolve().parent / "data" / "bandai"
 BANDAI_CLIPS = [DEMO_BVH, *sorted(BANDAI_DIR.glob("*.bvh"))]
 

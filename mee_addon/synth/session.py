@@ -62,14 +62,15 @@ def _fits(path_xy: np.ndarray, room: Room) -> bool:
     return True
 
 
-def fit_in_room(session: proto.Session, seed: int, bvh: str) -> Room:
+def fit_in_room(session: proto.Session, seed: int, bvh: str, *, textured: bool = True, confetti: bool = False) -> Room:
     """A room of the seed's layout, turned about the board so that the performance keeps clear
     of walls and furniture; rooms grow a metre at a time for long walks. The room turns, not
-    the performer: the performance follows the protocol as it was recorded, without a spin."""
+    the performer: the performance follows the protocol as it was recorded, without a spin.
+    ``textured`` and ``confetti`` choose its paint, as in ``Room.generate``."""
     width, depth, height = ROOM_SIZE_M
     path = session.motion.root_translation[session.performance_start:, :2]
     for grow in range(MAX_ROOM_GROWTH_M + 1):
-        room = Room.generate(seed, size=(width + grow, depth + grow, height))
+        room = Room.generate(seed, textured=textured, confetti=confetti, size=(width + grow, depth + grow, height))
         for angle in np.radians(np.r_[0:360:15]):
             if _fits(path, turned := room.turned(float(angle))):
                 return turned

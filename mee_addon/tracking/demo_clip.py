@@ -18,7 +18,6 @@ from ..synth import stabilise
 from ..synth.head_camera import camera_path
 from ..synth.render import intrinsics, render_video
 from ..synth.rig import HFOV_DEG, IMAGE_SIZE
-from ..synth.room import Room
 from ..synth.session import fit_in_room
 
 
@@ -41,8 +40,7 @@ def render_demo_clip(out: str | os.PathLike, seconds: float, seed: int = 0, text
     what the synthetic takes and ``scripts/street_accuracy.py`` measure."""
     motion = proto.place_clip(resample_motion(looped_demo_motion(skip_s + seconds), fps))
     session = proto.Session(motion, 0)
-    room = fit_in_room(session, seed, "bundled walk")
-    room = Room.generate(seed, textured=textured, confetti=True, size=tuple(room.size)).turned(room.yaw)
+    room = fit_in_room(session, seed, "bundled walk", textured=textured, confetti=True)
     first = int(round(skip_s * motion.fps))
     pos, rots = session.motion.global_transforms()
     head = motion.skeleton.index("head")
