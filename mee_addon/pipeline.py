@@ -62,7 +62,7 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
           description="Each hand's wrist in every frame of the head camera's video"),
     Stage("optimise", "Optimise Motion", "optimise",
           inputs=("motion_est.npz", "contacts_est.npz", "keypoints.json", "camera.npz", "calibration.json"),
-          optional_inputs=("third_person.npz",), outputs=("motion_opt.npz",), packages=("torch", "safetensors", "roma"),
+          outputs=("motion_opt.npz",), packages=("torch", "safetensors", "roma"),
           description="Refine the motion in the learned manifold so the wrists meet the hand keypoints"),
 )}
 

@@ -19,6 +19,8 @@ from ..operators.import_take import TAKE_PROP
 
 _cache: dict[str, tuple] = {}
 _handle = None
+#: Drawn in the 3D view's main region, in world space, after the scene.
+REGION, DRAW_STAGE = "WINDOW", "POST_VIEW"
 
 
 def _take_data(folder: Path, motion_file: str):
@@ -75,12 +77,12 @@ def _draw() -> None:
 def register() -> None:
     global _handle
     if not bpy.app.background and _handle is None:
-        _handle = bpy.types.SpaceView3D.draw_handler_add(_draw, (), "WINDOW", "POST_VIEW")
+        _handle = bpy.types.SpaceView3D.draw_handler_add(_draw, (), REGION, DRAW_STAGE)
 
 
 def unregister() -> None:
     global _handle
     if _handle is not None:
-        bpy.types.SpaceView3D.draw_handler_remove(_handle, "WINDOW")
+        bpy.types.SpaceView3D.draw_handler_remove(_handle, REGION)
         _handle = None
     _cache.clear()

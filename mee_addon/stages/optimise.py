@@ -41,7 +41,9 @@ def run(run: StageRun) -> dict:
     if run.take.has("third_person.npz"):
         from ..optimisation.third_person import read_third_person
 
-        third = read_third_person(run.take.path("third_person.npz"), motion.num_frames, motion.fps, motion.joint_positions())
+        # The user's file, not an artefact of a stage: noted as read, like the video.
+        third = read_third_person(run.use(run.take.path("third_person.npz")), motion.num_frames, motion.fps,
+                                  motion.joint_positions())
     model, info = load_manifold()
     result = refine_at_any_rate(model, motion, contact_prob, cues, report=lambda f, m: run.report(0.05 + 0.9 * f, m),
                                 third=third)
