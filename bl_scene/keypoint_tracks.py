@@ -53,8 +53,8 @@ def show_keypoints(folder: Path) -> bpy.types.MovieClip:
         track = tracks.new(name=name, frame=1)
         for frame in range(keypoints.frames):
             present = bool(hand.present[frame])
-            u, v = pixels[frame] if present else (np.nan, np.nan)
-            marker = track.markers.insert_frame(frame + 1, co=(u / width, 1.0 - v / height) if present else (0.5, 0.5))
+            u, v = pixels[frame] if present else (0.5 * width, 0.5 * height)  # a disabled marker mid-picture
+            marker = track.markers.insert_frame(frame + 1, co=(u / width, 1.0 - v / height))
             marker.mute = not present
     return clip
 

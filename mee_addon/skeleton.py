@@ -27,6 +27,8 @@ SMPL_PARENTS: tuple[int, ...] = (
 )
 #: The 22 joints that body metrics are computed over: SMPL order minus the two hands.
 BODY_JOINTS: tuple[int, ...] = tuple(range(22))
+#: Each side's wrist joint, left then right: the order every per-hand array keeps.
+WRISTS: tuple[int, int] = (SMPL_JOINTS.index("left_wrist"), SMPL_JOINTS.index("right_wrist"))
 
 DEFAULT_HEIGHT_M = 1.70
 

@@ -27,7 +27,7 @@ def _take_data(folder: Path, motion_file: str):
     from ..mee_addon.keypoints.head_view import read_head_view
     from ..mee_addon.keypoints.schema import read_keypoints
     from ..mee_addon.motion_io import load_motion
-    from ..mee_addon.skeleton import SMPL_JOINTS
+    from ..mee_addon.skeleton import WRISTS
 
     files = [folder / "keypoints.json", folder / motion_file, folder / "camera.npz", folder / "calibration.json"]
     stamp = tuple(f.stat().st_mtime_ns if f.exists() else 0 for f in files)
@@ -35,7 +35,7 @@ def _take_data(folder: Path, motion_file: str):
     if key not in _cache or _cache[key][0] != stamp:
         if not all(stamp):
             return None
-        wrists = load_motion(folder / motion_file).joint_positions()[:, [SMPL_JOINTS.index("left_wrist"), SMPL_JOINTS.index("right_wrist")]]
+        wrists = load_motion(folder / motion_file).joint_positions()[:, list(WRISTS)]
         _cache[key] = (stamp, read_head_view(folder), read_keypoints(folder / "keypoints.json"), wrists)
     return _cache[key][1:]
 

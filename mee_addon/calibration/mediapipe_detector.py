@@ -87,36 +87,29 @@ class MediaPipeHandDetector:
                 found.append((pixels, labels[k] if k < len(labels) else None))
         return found
 
-    def detect(self, frame_bgr: np.ndarray) -> list[Hand]:
+    def _hands(self, frame_bgr: np.ndarray) -> list[tuple[np.ndarray, str | None, np.ndarray]]:
+        """One (landmark pixels, label, box in shares of the frame) per hand: of views that saw
+        the same hand (boxes overlapping), the one with the largest box saw most of it."""
         height, width = frame_bgr.shape[:2]
-        boxes = [np.r_[pixels.min(axis=0) / (width, height), pixels.max(axis=0) / (width, height)]
-                 for pixels, _ in self._landmarks(frame_bgr)]
-        return [Hand(score=1.0, area=_area(box)) for box in _distinct(boxes)]
+        hands = [(pixels, label, np.r_[pixels.min(axis=0) / (width, height), pixels.max(axis=0) / (width, height)])
+                 for pixels, label in self._landmarks(frame_bgr)]
+        kept: list[tuple[np.ndarray, str | None, np.ndarray]] = []
+        for hand in sorted(hands, key=lambda h: _area(h[2]), reverse=True):
+            if all(_overlap(hand[2], other[2]) <= SAME_HAND_OVERLAP for other in kept):
+                kept.append(hand)
+        return kept
+
+    def detect(self, frame_bgr: np.ndarray) -> list[Hand]:
+        return [Hand(score=1.0, area=_area(box)) for _, _, box in self._hands(frame_bgr)]
 
     def keypoints(self, frame_bgr: np.ndarray) -> list[Detection]:
         """Each hand's wrist (landmark 0) and the middle of its landmarks, one per hand.
 
         MediaPipe labels handedness as if the picture were a mirrored selfie; a head camera's is
         not mirrored, so its "Left" is the wearer's right hand."""
-        height, width = frame_bgr.shape[:2]
-        seen = self._landmarks(frame_bgr)
-        boxes = [np.r_[pixels.min(axis=0) / (width, height), pixels.max(axis=0) / (width, height)] for pixels, _ in seen]
-        out = []
-        for box in _distinct(boxes):
-            pixels, label = seen[next(k for k, b in enumerate(boxes) if b is box)]
-            handedness = {"Left": "right", "Right": "left"}.get(label or "")
-            out.append(Detection(pixels[0], pixels.mean(axis=0), MEDIAPIPE_SCORE, handedness))
-        return out
+        return [Detection(pixels[0], pixels.mean(axis=0), MEDIAPIPE_SCORE, {"Left": "right", "Right": "left"}.get(label or ""))
+                for pixels, label, _ in self._hands(frame_bgr)]
 
 
 def _area(box: np.ndarray) -> float:
     return float((box[2] - box[0]) * (box[3] - box[1]))
-
-
-def _distinct(boxes: list[np.ndarray]) -> list[np.ndarray]:
-    """One box per hand: of boxes overlapping, the largest (the view that saw most of it)."""
-    kept: list[np.ndarray] = []
-    for box in sorted(boxes, key=_area, reverse=True):
-        if all(_overlap(box, other) <= SAME_HAND_OVERLAP for other in kept):
-            kept.append(box)
-    return kept

@@ -14,9 +14,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..motion_io import load_motion
-from ..skeleton import BODY_JOINTS, SMPL_JOINTS
-
-WRISTS = [SMPL_JOINTS.index("left_wrist"), SMPL_JOINTS.index("right_wrist")]
+from ..skeleton import BODY_JOINTS, WRISTS
 
 
 def jitter(positions: np.ndarray, fps: float) -> float:
@@ -41,7 +39,7 @@ def motion_metrics(predicted: np.ndarray, truth: np.ndarray, fps: float) -> dict
         "mpjve_cms": float(100 * vel.mean()) if len(vel) else 0.0,
         "jitter": jitter(pred, fps),
         "jitter_gt": jitter(gt, fps),
-        "wrist_pe_cm": float(100 * np.linalg.norm(np.asarray(predicted)[:, WRISTS] - np.asarray(truth)[:, WRISTS], axis=-1).mean()),
+        "wrist_pe_cm": float(100 * np.linalg.norm(np.asarray(predicted)[:, list(WRISTS)] - np.asarray(truth)[:, list(WRISTS)], axis=-1).mean()),
     }
 
 

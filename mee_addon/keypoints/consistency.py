@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .schema import NONE, HandKeypoints
+from .schema import HandKeypoints
 
 NEIGHBOUR = 3
 JUMP = 0.05  # share of the width, per frame between the two
@@ -32,6 +32,5 @@ def drop_flickers(hand: HandKeypoints, width: int) -> int:
         if len(jumps) == 2 and all(jumps):
             doomed.append(frame)
     for frame in doomed:
-        hand.wrist[frame] = hand.centre[frame] = np.nan
-        hand.confidence[frame], hand.source[frame] = 0.0, NONE
+        hand.clear(frame)
     return len(doomed)

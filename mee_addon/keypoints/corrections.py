@@ -32,8 +32,7 @@ def apply_corrections(keypoints: Keypoints, marks: dict[tuple[str, str], np.ndar
             shown = np.isfinite(wrist[frame]).all()
             if not shown:
                 if hand.present[frame]:
-                    hand.wrist[frame] = hand.centre[frame] = np.nan
-                    hand.confidence[frame], hand.source[frame] = 0.0, -1
+                    hand.clear(frame)
                     counts["removed"] += 1
                 continue
             had = bool(hand.present[frame])

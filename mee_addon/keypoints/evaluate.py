@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from ..motion_io import load_motion
-from ..skeleton import SMPL_JOINTS
+from ..skeleton import SMPL_JOINTS, WRISTS
 from .schema import SIDES, read_keypoints
 
-WRISTS = [SMPL_JOINTS.index("left_wrist"), SMPL_JOINTS.index("right_wrist")]
 HEAD = SMPL_JOINTS.index("head")
 
 

@@ -54,6 +54,10 @@ class HandKeypoints:
         self.wrist[frame], self.centre[frame] = wrist, centre
         self.confidence[frame], self.source[frame] = confidence, SOURCES.index(source)
 
+    def clear(self, frame: int) -> None:
+        self.wrist[frame] = self.centre[frame] = np.nan
+        self.confidence[frame], self.source[frame] = 0.0, NONE
+
     def to_json(self) -> dict:
         def points(values: np.ndarray) -> list:
             return [None if not ok else [round(float(u), 2), round(float(v), 2)] for (u, v), ok in zip(values, self.present, strict=True)]

@@ -27,7 +27,8 @@ def _cue_frame_of_each_tick(ticks: np.ndarray, times: np.ndarray, weight: np.nda
     off_tick = np.abs(times - ticks[tick_of_frame])
     order = np.lexsort((off_tick, -weight, tick_of_frame))  # by tick, heaviest first, then the nearest
     first = np.r_[True, np.diff(tick_of_frame[order]) != 0]
-    chosen = np.clip(np.round(ticks * (len(times) - 1) / max(times[-1] - times[0], 1e-9)).astype(int), 0, len(times) - 1)
+    # Below 30 fps some ticks have no frame of their own: those take the frame nearest in time.
+    chosen = np.clip(np.searchsorted(times, ticks), 0, len(times) - 1)
     chosen[tick_of_frame[order][first]] = order[first]
     return chosen
 

@@ -34,13 +34,12 @@ from ..estimation.infer import window_starts, window_weights
 from ..estimation.kinematics import forward_kinematics
 from ..motion import Motion
 from ..rotations import axis_angle_to_quat, quat_multiply, quat_to_matrix
-from ..skeleton import SMPL_JOINTS
+from ..skeleton import SMPL_JOINTS, WRISTS
 from .cues import WristCues
 from .manifold import BODY_PARENTS, MotionManifold, to_windows, to_world
 from .third_person import ThirdPersonCues
 
 BODY = len(BODY_PARENTS)
-WRISTS = [SMPL_JOINTS.index("left_wrist"), SMPL_JOINTS.index("right_wrist")]
 HANDS = [SMPL_JOINTS.index("left_hand"), SMPL_JOINTS.index("right_hand")]
 HEAD = SMPL_JOINTS.index("head")
 FEET = [SMPL_JOINTS.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
@@ -134,11 +133,12 @@ def refine_motion(model: MotionManifold, motion: Motion, contact_prob: np.ndarra
     root = torch.tensor(motion.root_translation, dtype=f32)[idx]
     planted = torch.tensor(np.repeat(contact_prob > 0.5, 2, axis=1), dtype=f32)[idx]
     rays, weight = torch.tensor(cues.rays, dtype=f32)[idx], torch.tensor(cues.weight, dtype=f32)[idx]
-    weight = weight * torch.tensor(inside[chosen], dtype=f32)[..., None]
+    frames_in = torch.tensor(inside[chosen])[..., None]  # (B, W, 1): window frames within the take
+    weight = weight * frames_in
     R_wc, p_wc = torch.tensor(cues.R_wc, dtype=f32)[idx], torch.tensor(cues.p_wc, dtype=f32)[idx]
     if third is not None:
         third_rel = torch.tensor(third.relative, dtype=f32)[idx]
-        third_weight = torch.tensor(third.weight, dtype=f32)[idx] * torch.tensor(inside[chosen], dtype=f32)[..., None]
+        third_weight = torch.tensor(third.weight, dtype=f32)[idx] * frames_in
     with torch.no_grad():
         windows, frame = to_windows(root, local, planted[..., :2].clone())
         z0 = model.encode(windows)
@@ -149,8 +149,8 @@ def refine_motion(model: MotionManifold, motion: Motion, contact_prob: np.ndarra
 
     def cue_points(pos: torch.Tensor, glob: torch.Tensor) -> torch.Tensor:
         """Wrists and hand centres (B, W, 4, 3): a centre halfway from the wrist to the hand joint."""
-        centres = pos[:, :, WRISTS] + 0.5 * (glob[:, :, WRISTS] @ hand_offsets[..., None])[..., 0]
-        return torch.cat([pos[:, :, WRISTS], centres], dim=2)
+        centres = pos[:, :, list(WRISTS)] + 0.5 * (glob[:, :, list(WRISTS)] @ hand_offsets[..., None])[..., 0]
+        return torch.cat([pos[:, :, list(WRISTS)], centres], dim=2)
 
     def compose(z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         root_d, rot_d = to_world(model.decode(z), frame)
@@ -182,7 +182,6 @@ def refine_motion(model: MotionManifold, motion: Motion, contact_prob: np.ndarra
     with torch.no_grad():
         new_root, new_rot, pos, points = compose(z)
         end_losses = losses(z, pos, points)
-    frames_in = torch.tensor(inside[chosen])[..., None]
     change = torch.where(frames_in, (pos - est_pos).norm(dim=-1), 0.0).amax((1, 2))
     fit_start = start_losses["reprojection"] + start_losses["third_person"]
     worse = end_losses["reprojection"] + end_losses["third_person"] > 1.05 * fit_start + 1e-3  # a window already met may wobble

@@ -15,14 +15,12 @@ import numpy as np
 
 from ..errors import InputError
 from ..keypoints.head_view import read_head_view
-from ..keypoints.schema import Keypoints
+from ..keypoints.schema import SIDES, Keypoints
 from ..keypoints.track import track_hands
 from ..motion_io import load_motion
-from ..skeleton import SMPL_JOINTS
+from ..skeleton import WRISTS
 from ..take import TAKE_FILE
 from .stage import StageRun
-
-WRISTS = {"left": SMPL_JOINTS.index("left_wrist"), "right": SMPL_JOINTS.index("right_wrist")}
 
 
 def _detector(run: StageRun, frames: int):
@@ -36,7 +34,8 @@ def _detector(run: StageRun, frames: int):
             raise InputError(take.path(TAKE_FILE), "asks for the synthetic renderer's hands (hand_detector skin_colour) "
                              "but the take has no gt.npz to simulate keypoints from",
                              "Set \"hand_detector\": \"mediapipe\" for real footage")
-        seed = int(take.spec.extra.get("seed", 0)) if isinstance(take.spec.extra.get("seed", 0), int) else 0
+        seed = take.spec.extra.get("seed", 0)  # synth writes the take's seed; a hand-made take may not
+        seed = seed if isinstance(seed, int) else 0
         found, simulation = simulated_detections(run.use(gt), seed)
         if len(found) < frames:
             raise InputError(gt, f"covers {len(found)} frames, the video {frames}", "Make the take again with synth")
@@ -54,10 +53,9 @@ def run(run: StageRun) -> dict:
     frames = min(len(view.seen), motion.num_frames)
     joints = motion.joint_positions()[:frames]
     predicted = {}
-    for side, j in WRISTS.items():
-        uv = view.lens.project(view.to_camera(joints[:, j][:, None]))[:frames, 0]
-        uv[~np.isfinite(uv).all(axis=1)] = np.inf  # behind the camera
-        uv[~view.seen[:frames]] = np.nan  # no solved camera to tell
+    for side, j in zip(SIDES, WRISTS, strict=True):
+        uv = view.project(joints[:, j][:, None])[:frames, 0]  # NaN where no camera was solved
+        uv[view.seen[:frames] & ~np.isfinite(uv).all(axis=1)] = np.inf  # solved, but behind the camera
         predicted[side] = uv
     detect, name, simulation = _detector(run, frames)
     size = (view.lens.width, view.lens.height)
