@@ -54,7 +54,7 @@ def available_action_apis() -> list[str]:
     return [api for api in ACTION_APIS if has[api]]
 
 
-def _set_keys(fcurve: bpy.types.FCurve, frames: np.ndarray, values: np.ndarray) -> None:
+def set_keys(fcurve: bpy.types.FCurve, frames: np.ndarray, values: np.ndarray) -> None:
     points = fcurve.keyframe_points
     points.add(len(frames))
     co = np.empty(2 * len(frames), dtype=np.float32)
@@ -64,6 +64,19 @@ def _set_keys(fcurve: bpy.types.FCurve, frames: np.ndarray, values: np.ndarray) 
     # LINEAR between per-frame samples: Bezier handles would overshoot fast motion.
     points.foreach_set("interpolation", np.full(len(frames), 1, dtype=np.int32))
     fcurve.update()
+
+
+def curve_for(obj: bpy.types.Object, path: str, index: int, group: str) -> bpy.types.FCurve:
+    """The F-curve animating ``path[index]`` of ``obj`` in its action, made if it has none."""
+    action = obj.animation_data.action
+    if hasattr(action, "fcurve_ensure_for_datablock"):
+        return action.fcurve_ensure_for_datablock(obj, path, index=index, group_name=group)
+    if hasattr(action, "layers") and action.layers:
+        bag = action.layers[0].strips[0].channelbag(obj.animation_data.action_slot, ensure=True)
+        fcurves, new = bag.fcurves, lambda: bag.fcurves.new(path, index=index)
+    else:
+        fcurves, new = action.fcurves, lambda: action.fcurves.new(path, index=index, action_group=group)
+    return fcurves.find(path, index=index) or new()
 
 
 def set_scene_timing(scene: bpy.types.Scene, fps: float, frame_start: int, frames: int) -> None:
@@ -92,7 +105,7 @@ def write_curves(
     new_fcurve = ACTION_APIS[api or available_action_apis()[0]](obj, action)
     for path, index, group, values in curves:
         frames = np.arange(frame_start, frame_start + len(values), dtype=np.float64)
-        _set_keys(new_fcurve(path, index, group), frames, values)
+        set_keys(new_fcurve(path, index, group), frames, values)
     return action
 
 

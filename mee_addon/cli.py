@@ -17,6 +17,7 @@ import threading
 from pathlib import Path
 
 from .errors import InputError, OutputError
+from .export_presets import PRESETS, ROOT_MOTION
 from .messages import Error, Message, Result, StageWarning, send
 
 
@@ -95,8 +96,8 @@ def _eval(args: argparse.Namespace) -> dict:
 def _export(args: argparse.Namespace) -> dict:
     from .extension import blender_layer
 
-    out = blender_layer("export").export_source(args.source, args.out, args.format)
-    return {"source": str(args.source), "format": args.format, "out": str(out)}
+    out = blender_layer("export").export_source(args.source, args.out, args.format, args.preset, args.root_motion)
+    return {"source": str(args.source), "format": args.format, "preset": args.preset, "out": str(out)}
 
 
 def _demo(args: argparse.Namespace) -> dict:
@@ -116,7 +117,8 @@ def _train(args: argparse.Namespace) -> dict:
     from .estimation.train import train_from_archive
 
     return train_from_archive(args.out, args.minutes, seed=args.seed, steps=args.steps, dual=not args.no_dual,
-                              two_stage=not args.single_stage, archive=args.data, threads=args.threads)
+                              two_stage=not args.single_stage, archive=args.data, threads=args.threads,
+                              augment=None if args.augment is None else {p for p in args.augment.split(",") if p})
 
 
 def _training_arguments(p: argparse.ArgumentParser, minutes: float, steps: int) -> None:
@@ -203,10 +205,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--motion", choices=["est", "opt"], default="est", help="which motion to score (default est)")
     p.set_defaults(run=_eval)
 
-    p = sub.add_parser("export", help="a BVH clip or a take's motion as FBX, glTF binary or USD (needs bpy)")
+    p = sub.add_parser("export", help="a BVH clip or a take's motion as FBX, glTF binary, USD or BVH (needs bpy)")
     p.add_argument("source", help="a .bvh file or a take folder")
-    p.add_argument("--format", choices=["fbx", "glb", "usd"], required=True)
+    p.add_argument("--format", choices=["fbx", "glb", "usd", "bvh"], required=True)
     p.add_argument("--out", required=True, help="output file")
+    p.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                   help="the target tool's axes, units, leaf bones and root motion (default: Blender's conventions)")
+    p.add_argument("--root-motion", choices=ROOT_MOTION, default=None,
+                   help="the travel on the hips (pelvis), removed (in_place) or on a root bone (root_bone); default: the preset's")
     p.set_defaults(run=_export)
 
     p = sub.add_parser("demo", help="a synthetic take of the bundled clip, imported, with its performer: .blend, .fbx, .glb, .usd (needs bpy)")
@@ -223,6 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
     _training_arguments(p, minutes=62.0, steps=5000)
     p.add_argument("--no-dual", action="store_true", help="ablation: heading-normalised input only")
     p.add_argument("--single-stage", action="store_true", help="ablation: no end-effector stage")
+    p.add_argument("--augment", default=None, metavar="PARTS",
+                   help="ablation: only these augmentations, comma-separated from mirror, body, speed, watch, balance "
+                        "('' for the first recipe's; default all)")
     p.set_defaults(run=_train)
 
     p = sub.add_parser("train-manifold", help="train F_opt's motion manifold (the autoencoder) on F_est's training clips (CPU, under an hour)")

@@ -1,4 +1,4 @@
-"""Export the active performer (armature, body and action) as FBX, glTF binary or USD."""
+"""Export the active performer (armature, body and action) as FBX, glTF binary, USD or BVH."""
 
 import bpy
 from bpy.props import EnumProperty, StringProperty
@@ -7,6 +7,14 @@ from bpy_extras.io_utils import ExportHelper
 from ..bl_scene.armature import JOINTS_PROP
 from ..bl_scene.export import FORMATS, export_performer
 from ..mee_addon.errors import OutputError
+from ..mee_addon.export_presets import PRESETS
+
+ROOT_MOTION_ITEMS = [
+    ("preset", "As the Preset Says", "On a root bone for Unreal, on the hips otherwise"),
+    ("pelvis", "On the Hips", "The travel stays on the pelvis, as captured"),
+    ("in_place", "In Place", "The travel removed: the hips stay over the first frame's spot"),
+    ("root_bone", "Root Bone", "The travel on a new 'root' bone at the floor, parent of the pelvis"),
+]
 
 
 def active_performer(context) -> bpy.types.Object | None:
@@ -24,12 +32,22 @@ class MEE_OT_export_performer(bpy.types.Operator, ExportHelper):
     bl_label = "Export Performer"
 
     filename_ext = ".fbx"
-    filter_glob: StringProperty(default="*.fbx;*.glb;*.usd", options={"HIDDEN"})
+    filter_glob: StringProperty(default="*.fbx;*.glb;*.usd;*.bvh", options={"HIDDEN"})
     file_format: EnumProperty(
         name="Format",
-        items=[("fbx", "FBX", "Autodesk FBX"), ("glb", "glTF Binary", "glTF 2.0, one .glb file"), ("usd", "USD", "Universal Scene Description")],
+        items=[("fbx", "FBX", "Autodesk FBX"), ("glb", "glTF Binary", "glTF 2.0, one .glb file"),
+               ("usd", "USD", "Universal Scene Description"), ("bvh", "BVH", "Biovision motion, Y up, centimetres")],
         default="fbx",
     )
+    preset: EnumProperty(
+        name="Target",
+        description="Axes, units, leaf bones and root motion for the tool that will read the file",
+        items=[("blender", "Blender", "Blender's own axes and units"),
+               *((key, p.label, p.description) for key, p in PRESETS.items())],
+        default="blender",
+    )
+    root_motion: EnumProperty(name="Root Motion", description="Where the performer's travel goes", items=ROOT_MOTION_ITEMS,
+                              default="preset")
 
     @classmethod
     def poll(cls, context):
@@ -41,7 +59,9 @@ class MEE_OT_export_performer(bpy.types.Operator, ExportHelper):
 
     def execute(self, context):
         try:
-            path = export_performer(active_performer(context), self.filepath, self.file_format)
+            path = export_performer(active_performer(context), self.filepath, self.file_format,
+                                    preset=None if self.preset == "blender" else self.preset,
+                                    root_motion=None if self.root_motion == "preset" else self.root_motion)
         except OutputError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}

@@ -1,10 +1,14 @@
-"""F_est on the whole validation split, ground-truth head: a markdown table of the metrics.
+"""F_est on both validation sets, ground-truth head: markdown tables of the metrics.
 
-Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--archive FILE] [--out TABLE.md] [--json]
+Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--other-body]
+                                         [--archive FILE] [--out TABLE.md] [--json]
 Reads the validation clips straight from the archive (the fixed split of
-``mee_addon.estimation.dataset``), synthesises their sensors, estimates each clip as one take
-and scores it over every frame. Means are over frames of the whole split; the per-content
-rows are for the first model given.
+``mee_addon.estimation.dataset``: unseen styles, then other takes of seen styles), synthesises
+their sensors, estimates each clip as one take and scores it over every frame. Means are over
+frames of each set. ``--overlap`` scores each model with that many windows blended per frame;
+``--other-body`` also scores the unseen styles performed by a body unlike the archive's
+performer (``OTHER_BODY``: taller, longer legs, shorter arms), the clips' own rotations on it.
+The per-content rows are for the first model given.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import re
 import sys
 import tarfile
 from collections import defaultdict
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +30,23 @@ from mee_addon.bvh import read_bvh  # noqa: E402
 from mee_addon.estimation import dataset  # noqa: E402
 from mee_addon.estimation.checkpoint import DEFAULT_WEIGHTS  # noqa: E402
 from mee_addon.estimation.evaluate import evaluate_motion  # noqa: E402
-from mee_addon.estimation.infer import Estimator  # noqa: E402
-from mee_addon.motion import resample_motion  # noqa: E402
+from mee_addon.estimation.infer import DEFAULT_OVERLAP, Estimator  # noqa: E402
+from mee_addon.motion import Motion, resample_motion  # noqa: E402
 from mee_addon.retarget import retarget  # noqa: E402
+from mee_addon.skeleton import SMPL_JOINTS  # noqa: E402
+
+#: Another performer: each bone's length relative to the archive's (1.80 m instead of 1.50 m overall).
+OTHER_BODY = {"stature": 1.20, "left_knee": 1.1, "right_knee": 1.1, "left_ankle": 1.1, "right_ankle": 1.1,
+              "left_elbow": 0.92, "right_elbow": 0.92, "left_wrist": 0.92, "right_wrist": 0.92,
+              "spine1": 1.05, "spine2": 1.05, "spine3": 1.05}
+
+
+def other_body(motion: Motion) -> Motion:
+    """The motion's local rotations performed on ``OTHER_BODY``; its root moves with the body's scale."""
+    factors = np.array([OTHER_BODY.get(name, 1.0) for name in SMPL_JOINTS]) * OTHER_BODY["stature"]
+    skeleton = replace(motion.skeleton, offsets=motion.skeleton.offsets * factors[:, None])
+    return replace(motion, skeleton=skeleton, root_translation=motion.root_translation * OTHER_BODY["stature"])
+
 
 KEYS = ("mpjpe_cm", "rmpjpe_cm", "root_pe_cm", "mpjve_cms", "jitter", "jitter_gt", "wrist_pe_cm")
 HEADER = ("MPJPE cm", "r.MPJPE cm", "Root PE cm", "MPJVE cm/s", "jitter m/s^3", "truth jitter m/s^3", "wrist PE cm")
@@ -48,33 +67,46 @@ def table(title: str, rows: dict[str, dict]) -> str:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--weights", nargs="*", default=[f"full={DEFAULT_WEIGHTS}"], help="LABEL=PATH of each model")
+    parser.add_argument("--weights", nargs="*", default=[f"shipped={DEFAULT_WEIGHTS}"], help="LABEL=PATH of each model")
+    parser.add_argument("--overlap", nargs="*", type=int, default=[DEFAULT_OVERLAP], help="windows blended per frame")
+    parser.add_argument("--other-body", action="store_true", help="also score the unseen styles on another body")
     parser.add_argument("--archive", default=str(dataset.DEFAULT_ARCHIVE))
     parser.add_argument("--out", default=None, help="markdown file for the tables")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     models = dict(w.split("=", 1) for w in args.weights)
-    estimators = {label: Estimator(path) for label, path in models.items()}
-    per_model: dict[str, list[dict]] = defaultdict(list)
-    per_content: dict[str, list[dict]] = defaultdict(list)
-    first = next(iter(models))
+    estimators = {label if len(args.overlap) == 1 else f"{label}, overlap {o}": Estimator(path, overlap=o)
+                  for label, path in models.items() for o in args.overlap}
+    first = next(iter(estimators))
+    sets = [*dataset.VALIDATION_SETS] + (["unseen_styles_other_body"] if args.other_body else [])
+    rows: dict[str, dict[str, list[dict]]] = {s: defaultdict(list) for s in sets}
+    per_content: dict[str, dict[str, list[dict]]] = {s: defaultdict(list) for s in sets}
     with tarfile.open(args.archive) as archive:
         for member in archive:
-            if not (member.name.endswith(".bvh") and dataset.is_validation(member.name)):
+            kind = dataset.validation_set(member.name) if member.name.endswith(".bvh") else None
+            if kind is None:
                 continue
             text = archive.extractfile(member).read().decode("utf-8", errors="replace")
             motion = resample_motion(retarget(read_bvh(member.name, text)), dataset.FPS)
             if motion.num_frames < 2:
                 continue
-            for label, estimator in estimators.items():
-                metrics = evaluate_motion(estimator, motion)
-                per_model[label].append(metrics)
-                if label == first:
-                    content = re.search(r"dataset-[12]_(.+?)_", Path(member.name).name).group(1)
-                    per_content[content].append(metrics)
-    summary = {label: frame_mean(rows) for label, rows in per_model.items()}
-    text = table("Validation split, ground-truth head", summary)
-    text += "\n" + table(f"By content ({first})", {c: frame_mean(r) for c, r in sorted(per_content.items())})
+            variants = {kind: motion}
+            if args.other_body and kind == "unseen_styles":
+                variants["unseen_styles_other_body"] = other_body(motion)
+            content = re.search(r"dataset-[12]_(.+?)_", Path(member.name).name).group(1)
+            for name, clip in variants.items():
+                for label, estimator in estimators.items():
+                    metrics = evaluate_motion(estimator, clip)
+                    rows[name][label].append(metrics)
+                    if label == first:
+                        per_content[name][content].append(metrics)
+    summary = {name: {label: frame_mean(r) for label, r in by_model.items()} for name, by_model in rows.items()}
+    text = ""
+    for name in sets:
+        text += table(f"{name.replace('_', ' ').capitalize()}, ground-truth head", summary[name]) + "\n"
+    for name in sets:
+        text += table(f"{name.replace('_', ' ').capitalize()} by content ({first})",
+                      {c: frame_mean(r) for c, r in sorted(per_content[name].items())}) + "\n"
     if args.out:
         Path(args.out).write_text(text)
     print(text)

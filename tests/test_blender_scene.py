@@ -169,7 +169,7 @@ def test_export_to_an_unwritable_place_is_refused_cleanly(blender, performer, tm
     blocker.write_text("a file where a folder should be")
     with pytest.raises(OutputError, match="cannot create folder"):
         blender("export").export_performer(performer, blocker / "out.fbx")
-    with pytest.raises(OutputError, match="choose .fbx, .glb or .usd"):
+    with pytest.raises(OutputError, match="choose .fbx, .glb, .usd or .bvh"):
         blender("export").export_performer(performer, tmp_path / "out.obj")
 
 
@@ -178,7 +178,7 @@ def test_failed_export_keeps_the_previous_file_and_leaves_no_partial(blender, pe
     target = export.export_performer(performer, tmp_path / "take.fbx")
     before = target.read_bytes()
 
-    def exporter_dies_halfway(fmt, path):
+    def exporter_dies_halfway(fmt, path, armature, preset):
         path.write_bytes(b"half an FBX")
         raise RuntimeError("disk full")
 

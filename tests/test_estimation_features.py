@@ -17,11 +17,19 @@ from mee_addon.retarget import retarget
 
 
 def test_validation_split_is_by_style_and_take_number():
-    assert dataset.is_validation("bandai-namco-1/dataset-1_walk_happy_002.bvh")
-    assert not dataset.is_validation("dataset-1_walk_normal_002.bvh")
-    assert dataset.is_validation("dataset-2_run_elderly_015.bvh")
+    assert dataset.validation_set("bandai-namco-1/dataset-1_walk_happy_002.bvh") == "unseen_styles"
+    assert dataset.validation_set("dataset-1_dash_chimpira_001.bvh") == "unseen_styles"
+    assert dataset.validation_set("dataset-1_bow_musical_005.bvh") == "unseen_styles"
+    assert dataset.validation_set("dataset-1_walk_normal_005.bvh") is None  # dataset 1 splits by style only
+    assert dataset.validation_set("dataset-2_run_elderly_015.bvh") == "seen_styles"
     assert not dataset.is_validation("dataset-2_run_elderly_014.bvh")
     assert not dataset.is_validation("dataset-2_walk-turn-left_youthful_001.bvh")
+    names = ["dataset-2_run_elderly_015.bvh", "dataset-1_walk_old_001.bvh", "dataset-1_walk_happy_001.bvh"]
+    clips = dataset.MotionSet(names, np.array([0, 1, 2, 3]), np.zeros((3, 24, 3)), np.zeros((3, 3)),
+                              np.zeros((3, 24, 4)), np.zeros((3, 2, 3)), np.zeros((3, 2), bool))
+    training, validation = clips.split_validation()
+    assert training.names == names[1:2] and list(validation) == ["unseen_styles", "seen_styles"]
+    assert validation["unseen_styles"].names == names[2:] and validation["seen_styles"].names == names[:1]
 
 
 def test_wrist_acceleration_of_a_constant_acceleration_is_exact():
@@ -122,17 +130,20 @@ def _demo_set() -> dataset.MotionSet:
 
 def test_training_targets_rebuild_the_augmented_pose():
     from mee_addon.estimation.model import ModelConfig
-    from mee_addon.estimation.train import WindowSource, predicted_positions, simulate
+    from mee_addon.estimation.train import Recipe, predicted_positions, simulate, training_batch
+    from mee_addon.estimation.windows import WindowSource
 
     source = WindowSource(_demo_set(), 40)
-    batch = source.gather(source.starts[::7])
+    starts = source.starts[::7]
     gen = torch.Generator().manual_seed(3)
+    batch = training_batch(source, starts, gen, Recipe())
     feats, targets, truth, offsets = simulate(batch, ModelConfig(), gen)
-    assert feats.shape == (len(batch["pos"]), 40, 62) and torch.isfinite(feats).all()
+    assert feats.shape == (len(starts), 40, 62) and torch.isfinite(feats).all()
     # The targets, fed back as if the network had output them, give the true joint positions
-    # of the turned and rescaled performer through forward kinematics on its scaled bones.
+    # of the new performer (turned, mirrored or not, resized bone by bone) by forward kinematics.
     rebuilt = predicted_positions({"rot6d": rotations_torch.matrix_to_6d(targets.rotations), "root": targets.root}, offsets)
     assert torch.allclose(rebuilt, truth, atol=1e-4)
-    scale = offsets[:, 4].norm(dim=-1) / batch["offsets"][:, 4].norm(dim=-1)
-    assert ((scale > 0.849) & (scale < 1.251)).all() and scale.std() > 0.01
-    assert not torch.allclose(feats, simulate(batch, ModelConfig(), None)[0], atol=1e-2)
+    scale = offsets[:, 4].norm(dim=-1) / source.gather(starts)["offsets"][:, 4].norm(dim=-1)  # thigh length
+    assert ((scale > 0.85 * 1.45 / 1.5 - 1e-3) & (scale < 1.15 * 2.0 / 1.5 + 1e-3)).all() and scale.std() > 0.01
+    ideal = simulate(source.gather(starts), ModelConfig(), None)[0]
+    assert not torch.allclose(feats, ideal, atol=1e-2)

@@ -37,22 +37,30 @@ FEET = ((SMPL_JOINTS.index("left_ankle"), SMPL_JOINTS.index("left_foot")),
 CONTACT_HEIGHT_M = 0.04
 CONTACT_SPEED_MS = 0.5
 
-#: Validation split, fixed: dataset 1's "happy" style (every content), and dataset 2's takes
-#: whose number ends in 5 (005, 015, 025, ...), every content and style.
-VALIDATION_STYLE_DATASET_1 = "happy"
+#: Validation split, fixed, in two parts that answer two questions. Unseen styles: every clip
+#: of three of dataset 1's styles, never trained on, which is what a user's own way of moving
+#: is to F_est; models are chosen by this figure. Seen styles: dataset 2's takes whose number
+#: ends in 5 (005, 015, 025, ...), every content and style, other takes of what training saw.
+UNSEEN_STYLES_DATASET_1 = ("happy", "chimpira", "musical")
 VALIDATION_TAKE_DIGIT_DATASET_2 = "5"
+VALIDATION_SETS = ("unseen_styles", "seen_styles")
 _NAME = re.compile(r"(dataset-[12])_(.+)_([^_]+)_(\d+)\.bvh$")
 
 
-def is_validation(name: str) -> bool:
-    """Whether a clip (by file name) belongs to the fixed validation split."""
+def validation_set(name: str) -> str | None:
+    """Which validation set a clip (by file name) belongs to, or None for a training clip."""
     match = _NAME.search(name)
     if match is None:
-        return False
+        return None
     dataset, _content, style, take = match.groups()
     if dataset == "dataset-1":
-        return style == VALIDATION_STYLE_DATASET_1
-    return take.endswith(VALIDATION_TAKE_DIGIT_DATASET_2)
+        return "unseen_styles" if style in UNSEEN_STYLES_DATASET_1 else None
+    return "seen_styles" if take.endswith(VALIDATION_TAKE_DIGIT_DATASET_2) else None
+
+
+def is_validation(name: str) -> bool:
+    """Whether a clip (by file name) belongs to the fixed validation split, either set."""
+    return validation_set(name) is not None
 
 
 #: Frames of the moving average over wrist accelerations at FPS, as supplement 3.2 smooths real watches.
@@ -114,6 +122,11 @@ class MotionSet:
         """(training, validation) by the fixed rule of ``is_validation``."""
         val = np.array([is_validation(n) for n in self.names])
         return self.subset(np.flatnonzero(~val)), self.subset(np.flatnonzero(val))
+
+    def split_validation(self) -> tuple[MotionSet, dict[str, MotionSet]]:
+        """(training, each validation set by name, unseen styles first)."""
+        kinds = np.array([validation_set(n) or "" for n in self.names])
+        return self.subset(np.flatnonzero(kinds == "")), {k: self.subset(np.flatnonzero(kinds == k)) for k in VALIDATION_SETS}
 
 
 def clip_arrays(motion: Motion) -> dict[str, np.ndarray]:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
@@ -23,28 +23,44 @@ from torch.nn import functional as F
 from .. import rotations_torch as rt
 from ..skeleton import SMPL_PARENTS
 from .checkpoint import save_checkpoint
-from .dataset import MotionSet
+from .dataset import FPS, MotionSet
 from .features import BODY_JOINTS, HEAD, input_features, targets_from_truth
 from .kinematics import forward_kinematics
 from .model import FEst, ModelConfig
 from .schedule import optimiser_step, scheduled_lr
+from .windows import MotionAugment, WindowSource
 
-SENSOR_JOINTS = [HEAD, 20, 21]  # head, left wrist, right wrist
 TOES = [10, 11]
 BODY_PARENTS = SMPL_PARENTS[:BODY_JOINTS]
+GRAVITY = torch.tensor([0.0, 0.0, 9.81])
 
 
 @dataclass(frozen=True)
-class Augment:
-    """What real captures add to the ideal inputs (angles in degrees, lengths in metres)."""
+class SensorNoise:
+    """What real sensors add to the ideal inputs (angles in degrees, lengths in metres).
 
-    scale: tuple[float, float] = (0.85, 1.25)  # the clips' performer is 1.50 m: 1.28-1.88 m
-    mount_error_deg: float = 3.0  # per watch and window: sensor-to-wrist offset error
-    heading_error_deg: float = 2.0  # per watch and window: reference-frame yaw error
+    A watch's attitude filter is wrong by a small heading (it has no magnetometer to hold it)
+    that drifts slowly, and by a small tilt, which also leaks gravity into the world
+    acceleration it reports; its accelerometer has a bias; Bluetooth drops samples, which
+    the watch app repeats.
+    """
+
+    mount_error_deg: float = 4.0  # per watch and window: sensor-to-wrist offset error
+    heading_error_deg: float = 3.0  # per watch and window: reference-frame yaw error
+    heading_drift_deg_s: float = 0.5  # per watch and window: the yaw error's rate of change
+    tilt_error_deg: float = 1.0  # per watch and window: the attitude's error about horizontal axes
     wrist_noise_deg: float = 0.5  # per frame
-    accel_noise_ms2: float = 0.1  # per frame
+    accel_bias_ms2: float = 0.1  # per watch and window, each axis
+    accel_noise_ms2: float = 0.15  # per frame
+    dropout_probability: float = 0.1  # per watch and window: a run of repeated samples
+    dropout_frames: tuple[int, int] = (2, 10)
     head_rot_error_deg: float = 1.0  # per window
     head_pos_noise_m: float = 0.005  # per frame
+
+    @classmethod
+    def ideal_watches(cls) -> SensorNoise:
+        """The first recipe's: constant calibration errors and white noise, nothing that drifts or drops."""
+        return cls(3.0, 2.0, 0.0, 0.0, 0.5, 0.0, 0.1, 0.0, (2, 10), 1.0, 0.005)
 
 
 @dataclass(frozen=True)
@@ -56,38 +72,55 @@ class Recipe:
     warmup: int = 200
     seed: int = 0
     validate_every_s: float = 240.0
+    motion: MotionAugment = MotionAugment()
+    sensors: SensorNoise = SensorNoise()
+    #: How often a window comes from dataset 1 (None: as often as its frames say, about 7 %).
+    #: Dataset 1 is few frames but most of the contents (dash, bow, punch, kick, dance) and
+    #: styles, so drawing it a third of the time keeps its variety from drowning in dataset 2.
+    dataset_1_share: float | None = 1 / 3
+
+
+#: The augmentations ``--augment`` can leave out, for the ablations (``balance``: dataset 1's share).
+AUGMENT_PARTS = ("mirror", "body", "speed", "watch", "balance")
+
+
+def recipe_with(parts: set[str], **fields) -> Recipe:
+    """A recipe using only the named augmentations; the rest as the first recipe had them."""
+    unknown = parts - set(AUGMENT_PARTS)
+    if unknown:
+        raise ValueError(f"unknown augmentations {sorted(unknown)}; choose from {', '.join(AUGMENT_PARTS)}")
+    full, first = MotionAugment(), MotionAugment.none()
+    motion = MotionAugment(
+        full.mirror_probability if "mirror" in parts else 0.0,
+        full.bone_scale if "body" in parts else 0.0,
+        full.stature_m if "body" in parts else first.stature_m,
+        full.speed if "speed" in parts else first.speed,
+    )
+    return Recipe(motion=motion, sensors=SensorNoise() if "watch" in parts else SensorNoise.ideal_watches(),
+                  dataset_1_share=Recipe.dataset_1_share if "balance" in parts else None, **fields)
+
+
+class WindowDraw:
+    """Random training windows: uniformly over all windows, or with dataset 1 drawn at a set share."""
+
+    def __init__(self, data: MotionSet, source: WindowSource, dataset_1_share: float | None) -> None:
+        first_dataset = np.array([name.startswith("dataset-1") for name in data.names])[source.clip[source.starts].numpy()]
+        self.pools = [source.starts] if dataset_1_share is None else [
+            source.starts[torch.from_numpy(first_dataset)], source.starts[torch.from_numpy(~first_dataset)]]
+        if any(len(pool) == 0 for pool in self.pools):
+            self.pools = [source.starts]
+        self.share = dataset_1_share
+
+    def __call__(self, count: int, gen: torch.Generator) -> torch.Tensor:
+        if len(self.pools) == 1:
+            pool = self.pools[0]
+            return pool[torch.randint(len(pool), (count,), generator=gen)]
+        first = torch.rand(count, generator=gen) < self.share
+        picks = [pool[torch.randint(len(pool), (count,), generator=gen)] for pool in self.pools]
+        return torch.where(first, picks[0], picks[1])
 
 
 LOSS_WEIGHTS = {"rot": 1.0, "pos": 5.0, "vel": 0.5, "root": 5.0, "ee": 5.0, "contact": 0.1}
-
-
-class WindowSource:
-    """Windows of a ``MotionSet`` as torch tensors, with the ground truth's forward kinematics
-    done once: turning and rescaling a window afterwards is linear, so a batch needs no FK."""
-
-    def __init__(self, data: MotionSet, window: int) -> None:
-        self.window = window
-        root = torch.from_numpy(data.root.astype(np.float32))
-        local = rt.quat_to_matrix(torch.from_numpy(data.quats.astype(np.float32)))
-        self.offsets = torch.from_numpy(data.offsets.astype(np.float32))
-        self.clip = torch.from_numpy(data.clip_of_frame())
-        pos, glob = [], []
-        for rows in torch.arange(len(root)).split(65536):
-            p, g = forward_kinematics(SMPL_PARENTS, self.offsets[self.clip[rows]], root[rows], local[rows])
-            pos.append(p[:, :BODY_JOINTS])
-            glob.append(g[:, SENSOR_JOINTS])
-        self.pos, self.glob = torch.cat(pos), torch.cat(glob)
-        self.local = local[:, :BODY_JOINTS].contiguous()
-        self.acc = torch.from_numpy(data.wrist_acc.astype(np.float32))
-        self.contacts = torch.from_numpy(data.contacts.astype(np.float32))
-        lengths = np.diff(data.starts)
-        self.starts = torch.from_numpy(np.concatenate(
-            [np.arange(s, s + n - window + 1) for s, n in zip(data.starts[:-1], lengths, strict=True) if n >= window]))
-
-    def gather(self, starts: torch.Tensor) -> dict[str, torch.Tensor]:
-        idx = starts[:, None] + torch.arange(self.window)
-        return {"pos": self.pos[idx], "glob": self.glob[idx], "local": self.local[idx], "acc": self.acc[idx],
-                "contacts": self.contacts[idx], "offsets": self.offsets[self.clip[starts]]}
 
 
 def _random_rotations(shape: tuple[int, ...], degrees: float, gen: torch.Generator) -> torch.Tensor:
@@ -96,32 +129,66 @@ def _random_rotations(shape: tuple[int, ...], degrees: float, gen: torch.Generat
     return rt.axis_angle_to_matrix(torch.randn(shape + (3,), generator=gen) * sigma)
 
 
-def simulate(batch: dict[str, torch.Tensor], cfg: ModelConfig, gen: torch.Generator | None, aug: Augment = Augment()):
+def _about_z(angle: torch.Tensor) -> torch.Tensor:
+    return rt.axis_angle_to_matrix(angle[..., None] * torch.tensor([0.0, 0.0, 1.0]))
+
+
+def _watch_errors(wrist_rot: torch.Tensor, acc: torch.Tensor, noise: SensorNoise, gen: torch.Generator):
+    """The watches' rotations (B, W, 2, 3, 3) and world accelerations (B, W, 2, 3) as real ones report them."""
+    b, w = acc.shape[:2]
+    seconds = (torch.arange(w) - (w - 1) / 2) / FPS
+    heading = (torch.randn((b, 1, 2), generator=gen) * noise.heading_error_deg
+               + torch.randn((b, 1, 2), generator=gen) * noise.heading_drift_deg_s * seconds[:, None])
+    tilt_axis = torch.cat([torch.randn((b, 1, 2, 2), generator=gen), torch.zeros(b, 1, 2, 1)], -1)
+    tilt = rt.axis_angle_to_matrix(tilt_axis * math.radians(noise.tilt_error_deg) / math.sqrt(2.0))
+    attitude = _about_z(torch.deg2rad(heading)) @ tilt
+    wrist_rot = attitude @ wrist_rot @ _random_rotations((b, 1, 2), noise.mount_error_deg, gen)
+    wrist_rot = _random_rotations((b, w, 2), noise.wrist_noise_deg, gen) @ wrist_rot
+    acc = (attitude @ (acc + GRAVITY)[..., None])[..., 0] - GRAVITY
+    acc = acc + torch.randn((b, 1, 2, 3), generator=gen) * noise.accel_bias_ms2
+    acc = acc + torch.randn(acc.shape, generator=gen) * noise.accel_noise_ms2
+    return _dropouts(wrist_rot, acc, noise, gen)
+
+
+def _dropouts(wrist_rot: torch.Tensor, acc: torch.Tensor, noise: SensorNoise, gen: torch.Generator):
+    """Per watch, maybe one run of samples repeating the last one before it."""
+    b, w = acc.shape[:2]
+    frames = torch.arange(w)[None, :, None].expand(b, w, 2)
+    dropped = torch.rand((b, 1, 2), generator=gen) < noise.dropout_probability
+    length = torch.randint(noise.dropout_frames[0], noise.dropout_frames[1] + 1, (b, 1, 2), generator=gen)
+    first = torch.randint(1, w, (b, 1, 2), generator=gen)
+    held = dropped & (frames >= first) & (frames < first + length)
+    source = torch.where(held, first - 1, frames)
+    rot = torch.gather(wrist_rot, 1, source[..., None, None].expand_as(wrist_rot))
+    return rot, torch.gather(acc, 1, source[..., None].expand_as(acc))
+
+
+def training_batch(source: WindowSource, starts: torch.Tensor, gen: torch.Generator | None,
+                   recipe: Recipe) -> dict[str, torch.Tensor]:
+    """Windows as recorded (``gen`` None, validation) or by a new performer each."""
+    return source.gather(starts) if gen is None else source.augmented(starts, gen, recipe.motion)
+
+
+def simulate(batch: dict[str, torch.Tensor], cfg: ModelConfig, gen: torch.Generator | None,
+             noise: SensorNoise = SensorNoise()):
     """Network input, targets and the ground truth needed by the losses for one batch.
 
     With ``gen`` None nothing is randomised (validation): the ideal sensors of the clip.
+    Otherwise each window faces a random way and its sensors err as ``noise`` says.
     """
     pos, glob, local, acc, offsets = batch["pos"], batch["glob"], batch["local"].clone(), batch["acc"], batch["offsets"]
     b = pos.shape[0]
     if gen is not None:
-        yaw = (torch.rand(b, generator=gen) * 2 - 1) * math.pi
-        turn = rt.axis_angle_to_matrix(torch.stack([torch.zeros(b), torch.zeros(b), yaw], -1))[:, None, None]
-        scale = (aug.scale[0] + torch.rand(b, generator=gen) * (aug.scale[1] - aug.scale[0]))[:, None, None, None]
-        pos = (turn @ pos[..., None])[..., 0] * scale
-        acc = (turn @ acc[..., None])[..., 0] * scale
+        turn = _about_z((torch.rand(b, generator=gen) * 2 - 1) * math.pi)[:, None, None]
+        pos = (turn @ pos[..., None])[..., 0]
+        acc = (turn @ acc[..., None])[..., 0]
         glob = turn @ glob
         local[:, :, 0] = turn[:, 0] @ local[:, :, 0]
-        offsets = offsets * scale[:, 0]
     head_pos, head_rot, wrist_rot = pos[:, :, HEAD], glob[:, :, 0], glob[:, :, 1:]
     if gen is not None:
-        w = pos.shape[1]
-        yaw_err = torch.randn((b, 1, 2), generator=gen) * math.radians(aug.heading_error_deg)
-        frame_err = rt.axis_angle_to_matrix(yaw_err[..., None] * torch.tensor([0.0, 0.0, 1.0]))
-        wrist_rot = frame_err @ wrist_rot @ _random_rotations((b, 1, 2), aug.mount_error_deg, gen)
-        wrist_rot = _random_rotations((b, w, 2), aug.wrist_noise_deg, gen) @ wrist_rot
-        acc = (frame_err @ acc[..., None])[..., 0] + torch.randn(acc.shape, generator=gen) * aug.accel_noise_ms2
-        head_rot = head_rot @ _random_rotations((b, 1), aug.head_rot_error_deg, gen)
-        head_pos = head_pos + torch.randn(head_pos.shape, generator=gen) * aug.head_pos_noise_m
+        wrist_rot, acc = _watch_errors(wrist_rot, acc, noise, gen)
+        head_rot = head_rot @ _random_rotations((b, 1), noise.head_rot_error_deg, gen)
+        head_pos = head_pos + torch.randn(head_pos.shape, generator=gen) * noise.head_pos_noise_m
     features, frame = input_features(head_pos, head_rot, wrist_rot, acc, dual=cfg.dual)
     targets = targets_from_truth(frame, head_pos, pos, local, batch["contacts"])
     truth_local_pos = frame.to_local(pos - head_pos[:, :, None])
@@ -152,11 +219,12 @@ def losses(model: FEst, features, targets, truth_pos, offsets) -> tuple[torch.Te
     return total, {k: float(v.detach()) for k, v in parts.items()}, mpjpe
 
 
-def input_statistics(source: WindowSource, cfg: ModelConfig, gen: torch.Generator, batches: int = 20) -> tuple[torch.Tensor, torch.Tensor]:
+def input_statistics(source: WindowSource, draw: WindowDraw, cfg: ModelConfig, recipe: Recipe, gen: torch.Generator,
+                     batches: int = 20) -> tuple[torch.Tensor, torch.Tensor]:
     feats = []
     for _ in range(batches):
-        starts = source.starts[torch.randint(len(source.starts), (256,), generator=gen)]
-        feats.append(simulate(source.gather(starts), cfg, gen)[0].reshape(-1, cfg.input_dim))
+        starts = draw(256, gen)
+        feats.append(simulate(training_batch(source, starts, gen, recipe), cfg, gen, recipe.sensors)[0].reshape(-1, cfg.input_dim))
     stacked = torch.cat(feats)
     return stacked.mean(0), stacked.std(0).clamp_min(1e-3)
 
@@ -184,73 +252,89 @@ def validate(model: FEst, source: WindowSource, stride: int = 20) -> float:
 
 
 def train(
-    train_set: MotionSet, val_set: MotionSet, out: str, cfg: ModelConfig | None = None, recipe: Recipe | None = None,
-    minutes: float = 62.0, log: Callable[[str], None] = print,
+    train_set: MotionSet, val_sets: dict[str, MotionSet], out: str, cfg: ModelConfig | None = None,
+    recipe: Recipe | None = None, minutes: float = 62.0, log: Callable[[str], None] = print,
 ) -> dict:
-    """Fit F_est; writes the best checkpoint to ``out`` and returns the training summary."""
+    """Fit F_est; writes the checkpoint best on the first of ``val_sets`` to ``out`` and returns
+    the training summary. The first set is what a model is chosen by (unseen styles); every
+    set's figure is logged and kept in the history."""
     cfg, recipe = cfg or ModelConfig(), recipe or Recipe()
     torch.manual_seed(recipe.seed)
     gen = torch.Generator().manual_seed(recipe.seed)
-    train_src, val_src = WindowSource(train_set, cfg.window), WindowSource(val_set, cfg.window)
+    train_src = WindowSource(train_set, cfg.window)
+    val_srcs = {name: WindowSource(data, cfg.window) for name, data in val_sets.items()}
+    chooser = next(iter(val_srcs))
     model = FEst(cfg)
-    model.input_mean, model.input_std = input_statistics(train_src, cfg, gen)
+    draw = WindowDraw(train_set, train_src, recipe.dataset_1_share)
+    model.input_mean, model.input_std = input_statistics(train_src, draw, cfg, recipe, gen)
     model.body_offsets, model.body_standing_heights = training_body(train_set, train_src)
     opt = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
     params = sum(p.numel() for p in model.parameters())
-    log(f"model {cfg.to_json()} params {params}; train windows {len(train_src.starts)}, val windows {len(val_src.starts)}")
+    log(f"model {cfg.to_json()} params {params}; train windows {len(train_src.starts)}, validation windows "
+        + ", ".join(f"{name} {len(src.starts)}" for name, src in val_srcs.items()))
     start = time.perf_counter()
     budget = minutes * 60.0
-    best, best_step, last_val, history = math.inf, 0, start, []
-    step = 0
+    run = {"best": math.inf, "best_step": 0, "history": []}
+
+    def summary(step: int) -> dict:
+        return _summary(cfg, recipe, minutes, params, step, run, start, train_set, val_sets)
+
+    def check(step: int) -> None:
+        figures = {name: round(validate(model, src), 3) for name, src in val_srcs.items()}
+        run["history"].append({"step": step, "seconds": round(time.perf_counter() - start), **figures})
+        log(f"validation step {step}: window MPJPE " + ", ".join(f"{n} {v:.2f} cm" for n, v in figures.items())
+            + f" (best {chooser} {min(run['best'], figures[chooser]):.2f})")
+        if figures[chooser] < run["best"]:
+            run["best"], run["best_step"] = figures[chooser], step
+            save_checkpoint(out, model, summary(step))
+
+    last_val, step = start, 0
     while step < recipe.steps:
         elapsed = time.perf_counter() - start
         progress = max(step / recipe.steps, elapsed / budget)
         if progress >= 1.0:
             break
         lr = scheduled_lr(recipe.lr, recipe.warmup, step, progress)
-        starts = train_src.starts[torch.randint(len(train_src.starts), (recipe.batch,), generator=gen)]
-        total, parts, mpjpe = losses(model, *simulate(train_src.gather(starts), cfg, gen))
+        starts = draw(recipe.batch, gen)
+        total, parts, mpjpe = losses(model, *simulate(training_batch(train_src, starts, gen, recipe), cfg, gen, recipe.sensors))
         optimiser_step(opt, model, total, lr)
         step += 1
         if step % 50 == 0:
-            log(f"step {step} {elapsed:.0f}s lr {lr:.2e} loss {float(total):.4f} mpjpe {100 * float(mpjpe):.2f}cm "
+            log(f"step {step} {elapsed:.0f}s lr {lr:.2e} loss {float(total):.4f} mpjpe {100 * float(mpjpe.detach()):.2f}cm "
                 + " ".join(f"{k} {v:.4f}" for k, v in parts.items()))
-        if time.perf_counter() - last_val > recipe.validate_every_s or step == recipe.steps:
+        if time.perf_counter() - last_val > recipe.validate_every_s and step < recipe.steps:
             last_val = time.perf_counter()
-            val = validate(model, val_src)
-            history.append((step, round(last_val - start), round(val, 3)))
-            log(f"validation step {step}: window MPJPE {val:.2f} cm (best {min(best, val):.2f})")
-            if val < best:
-                best, best_step = val, step
-                save_checkpoint(out, model, _summary(cfg, recipe, minutes, params, step, best_step, best, start, history, train_set, val_set))
-    val = validate(model, val_src)
-    history.append((step, round(time.perf_counter() - start), round(val, 3)))
-    if val < best:
-        best, best_step = val, step
-        save_checkpoint(out, model, _summary(cfg, recipe, minutes, params, step, best_step, best, start, history, train_set, val_set))
-    summary = _summary(cfg, recipe, minutes, params, step, best_step, best, start, history, train_set, val_set)
-    log(f"done: {step} steps in {summary['train_seconds']:.0f} s, best window MPJPE {best:.2f} cm at step {best_step}")
-    return summary
+            check(step)
+    check(step)
+    result = summary(step)
+    log(f"done: {step} steps in {result['train_seconds']:.0f} s, best window MPJPE ({chooser}) {run['best']:.2f} cm "
+        f"at step {run['best_step']}")
+    return result
 
 
 def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Recipe.steps, dual: bool = True,
-                       two_stage: bool = True, archive: str | None = None, threads: int = 2) -> dict:
-    """What ``python -m mee_addon train`` runs: the cached data, the fixed split, the recipe."""
+                       two_stage: bool = True, archive: str | None = None, threads: int = 2,
+                       augment: set[str] | None = None) -> dict:
+    """What ``python -m mee_addon train`` runs: the cached data, the fixed split, the recipe
+    with the named augmentations (all of them by default)."""
     from . import dataset
 
     torch.set_num_threads(threads)
     data = dataset.load(archive or dataset.DEFAULT_ARCHIVE)
-    train_set, val_set = data.split()
+    train_set, val_sets = data.split_validation()
     cfg = ModelConfig(dual=dual, two_stage=two_stage)
-    return train(train_set, val_set, out, cfg, Recipe(steps=steps, seed=seed), minutes, log=lambda m: print(m, flush=True))
+    recipe = recipe_with(set(AUGMENT_PARTS) if augment is None else augment, steps=steps, seed=seed)
+    return train(train_set, val_sets, out, cfg, recipe, minutes, log=lambda m: print(m, flush=True))
 
 
-def _summary(cfg, recipe, minutes, params, step, best_step, best, start, history, train_set, val_set) -> dict:
+def _summary(cfg: ModelConfig, recipe: Recipe, minutes: float, params: int, step: int, run: dict, start: float,
+             train_set: MotionSet, val_sets: dict[str, MotionSet]) -> dict:
     return {
-        "config": cfg.to_json(), "recipe": recipe.__dict__, "augment": Augment().__dict__, "loss_weights": LOSS_WEIGHTS,
-        "minutes_cap": minutes, "parameters": params, "steps_run": step, "best_step": best_step,
-        "val_window_mpjpe_cm": round(best, 3), "train_seconds": round(time.perf_counter() - start, 1),
-        "validation_history": history, "train_clips": len(train_set.names), "train_frames": int(train_set.starts[-1]),
-        "val_clips": len(val_set.names), "val_frames": int(val_set.starts[-1]), "torch": torch.__version__,
-        "threads": torch.get_num_threads(),
+        "config": cfg.to_json(), "recipe": asdict(recipe), "loss_weights": LOSS_WEIGHTS,
+        "minutes_cap": minutes, "parameters": params, "steps_run": step, "best_step": run["best_step"],
+        "chosen_by": next(iter(val_sets)), "val_window_mpjpe_cm": round(run["best"], 3),
+        "train_seconds": round(time.perf_counter() - start, 1), "validation_history": run["history"],
+        "train_clips": len(train_set.names), "train_frames": int(train_set.starts[-1]),
+        "validation_sets": {name: {"clips": len(v.names), "frames": int(v.starts[-1])} for name, v in val_sets.items()},
+        "torch": torch.__version__, "threads": torch.get_num_threads(),
     }

@@ -1,0 +1,146 @@
+"""Training windows of motion capture, as recorded or as a new performer would move them.
+
+One performer in two datasets is all the training data has, so a user's own body, handedness
+and pace are what F_est has never seen. ``WindowSource.augmented`` makes each window another
+performer: a left/right mirror image, bones each longer or shorter (stature 1.45-2.0 m), the
+motion played 0.8-1.25x as fast. Each of these changes the wrists' paths, so the window is put
+through forward kinematics again and its wrist accelerations are derived anew exactly as the
+dataset's are (supplement equation 3, then the 7-frame average), over a margin of frames on
+either side so the window's first and last frames have their full filter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from .. import rotations_torch as rt
+from ..imu_acceleration import ACCEL_STEP
+from ..skeleton import SMPL_JOINTS, SMPL_PARENTS
+from .dataset import ACCELERATION_WINDOW, FPS, MotionSet
+from .features import BODY_JOINTS, HEAD
+from .kinematics import forward_kinematics
+
+SENSOR_JOINTS = [HEAD, 20, 21]  # head, left wrist, right wrist
+WRIST_JOINTS = [20, 21]
+#: Frames either side of a window that its accelerations need: equation 3's step, then half the average.
+MARGIN = ACCEL_STEP + ACCELERATION_WINDOW // 2
+#: The joint each joint becomes in the mirror image (left and right exchanged).
+MIRROR = [SMPL_JOINTS.index(n.replace("left", "@").replace("right", "left").replace("@", "right")) for n in SMPL_JOINTS]
+#: Bones that vary together, by the joint at their end: a body's two sides alike.
+SEGMENTS = {
+    "hips": ("left_hip", "right_hip"), "thighs": ("left_knee", "right_knee"), "shins": ("left_ankle", "right_ankle"),
+    "feet": ("left_foot", "right_foot"), "spine": ("spine1", "spine2", "spine3"), "neck": ("neck", "head"),
+    "collars": ("left_collar", "right_collar"), "shoulders": ("left_shoulder", "right_shoulder"),
+    "upper_arms": ("left_elbow", "right_elbow"), "forearms": ("left_wrist", "right_wrist"),
+    "hands": ("left_hand", "right_hand"),
+}
+SEGMENT_OF_JOINT = torch.tensor([next((i for i, js in enumerate(SEGMENTS.values()) if n in js), -1) for n in SMPL_JOINTS])
+#: The clips' performer's stature, metres: body scale 1 (the archive's notes).
+ARCHIVE_STATURE_M = 1.50
+
+
+@dataclass(frozen=True)
+class MotionAugment:
+    """How far each window's performer may differ from the recorded one."""
+
+    mirror_probability: float = 0.5
+    bone_scale: float = 0.15  # each segment 1 +- this
+    stature_m: tuple[float, float] = (1.45, 2.0)
+    speed: tuple[float, float] = (0.8, 1.25)  # log-uniform
+
+    @classmethod
+    def none(cls, scale: tuple[float, float] = (0.85, 1.25)) -> MotionAugment:
+        """The first recipe's: only a uniform rescaling of the recorded performer."""
+        return cls(0.0, 0.0, (scale[0] * ARCHIVE_STATURE_M, scale[1] * ARCHIVE_STATURE_M), (1.0, 1.0))
+
+
+class WindowSource:
+    """Windows of a ``MotionSet`` as torch tensors. ``gather`` gives them as recorded, with the
+    forward kinematics done once for every frame; ``augmented`` makes new performers of them."""
+
+    def __init__(self, data: MotionSet, window: int) -> None:
+        self.window = window
+        self.root = torch.from_numpy(data.root.astype(np.float32))
+        self.quats = torch.from_numpy(data.quats.astype(np.float32))
+        local = rt.quat_to_matrix(self.quats)
+        self.offsets = torch.from_numpy(data.offsets.astype(np.float32))
+        self.clip = torch.from_numpy(data.clip_of_frame())
+        self.clip_bounds = torch.from_numpy(np.stack([data.starts[:-1], data.starts[1:]], 1))[self.clip]
+        pos, glob = [], []
+        for rows in torch.arange(len(self.root)).split(65536):
+            p, g = forward_kinematics(SMPL_PARENTS, self.offsets[self.clip[rows]], self.root[rows], local[rows])
+            pos.append(p[:, :BODY_JOINTS])
+            glob.append(g[:, SENSOR_JOINTS])
+        self.pos, self.glob = torch.cat(pos), torch.cat(glob)
+        self.local = local[:, :BODY_JOINTS].contiguous()
+        self.acc = torch.from_numpy(data.wrist_acc.astype(np.float32))
+        self.contacts = torch.from_numpy(data.contacts.astype(np.float32))
+        lengths = np.diff(data.starts)
+        self.starts = torch.from_numpy(np.concatenate(
+            [np.arange(s, s + n - window + 1) for s, n in zip(data.starts[:-1], lengths, strict=True) if n >= window]))
+
+    def gather(self, starts: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Windows at ``starts`` as recorded: body positions, sensor joints' rotations, local
+        rotations, wrist accelerations, contacts and the performer's offsets."""
+        idx = starts[:, None] + torch.arange(self.window)
+        return {"pos": self.pos[idx], "glob": self.glob[idx], "local": self.local[idx], "acc": self.acc[idx],
+                "contacts": self.contacts[idx], "offsets": self.offsets[self.clip[starts]]}
+
+    def augmented(self, starts: torch.Tensor, gen: torch.Generator, aug: MotionAugment) -> dict[str, torch.Tensor]:
+        """The windows at ``starts`` performed by new performers, in ``gather``'s layout."""
+        b, w = len(starts), self.window
+        speed = torch.exp(math.log(aug.speed[0]) + torch.rand(b, generator=gen) * math.log(aug.speed[1] / aug.speed[0]))
+        first, end = self.clip_bounds[starts, 0], self.clip_bounds[starts, 1]
+        # A faster window reads further into its clip; where the clip ends first, it is sped up less.
+        speed = torch.minimum(speed, (end - 1 - starts).float() / (w - 1))
+        times = starts[:, None] + speed[:, None] * torch.arange(-MARGIN, w + MARGIN)
+        times = torch.maximum(torch.minimum(times, (end - 1)[:, None].float()), first[:, None].float())
+        lo = times.floor().long()
+        hi = torch.minimum(lo + 1, (end - 1)[:, None])
+        frac = (times - lo)[..., None]
+        root = self.root[lo] * (1 - frac) + self.root[hi] * frac
+        quats = rt.quat_slerp(self.quats[lo], self.quats[hi], frac.expand(-1, -1, self.quats.shape[1]))
+        contacts = torch.where(frac > 0.5, self.contacts[hi], self.contacts[lo])
+        offsets = self.offsets[self.clip[starts]] * body_scales(b, gen, aug)
+        mirrored = torch.rand(b, generator=gen) < aug.mirror_probability
+        root, quats, offsets, contacts = _mirror(mirrored, root, quats, offsets, contacts)
+        local = rt.quat_to_matrix(quats)
+        pos, glob = forward_kinematics(SMPL_PARENTS, offsets[:, None], root, local)
+        acc = _wrist_acceleration(pos[:, :, WRIST_JOINTS])
+        keep = slice(MARGIN, MARGIN + w)
+        return {"pos": pos[:, keep, :BODY_JOINTS], "glob": glob[:, keep][:, :, SENSOR_JOINTS], "acc": acc,
+                "local": local[:, keep, :BODY_JOINTS], "contacts": contacts[:, keep], "offsets": offsets,
+                "speed": speed, "mirrored": mirrored}
+
+
+def body_scales(b: int, gen: torch.Generator, aug: MotionAugment) -> torch.Tensor:
+    """Per window and joint (B, 24, 1): each segment's own factor times a stature's."""
+    segment = 1 + (torch.rand(b, len(SEGMENTS), generator=gen) * 2 - 1) * aug.bone_scale
+    per_joint = torch.cat([torch.ones(b, 1), segment], 1)[:, SEGMENT_OF_JOINT + 1]
+    low, high = (s / ARCHIVE_STATURE_M for s in aug.stature_m)
+    stature = low + torch.rand(b, 1, generator=gen) * (high - low)
+    return (per_joint * stature)[..., None]
+
+
+def _mirror(which: torch.Tensor, root: torch.Tensor, quats: torch.Tensor, offsets: torch.Tensor,
+            contacts: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """Reflect the chosen windows in the world's x = 0 plane, left and right exchanged: positions
+    and offsets negate x; a rotation R becomes M R M, which for a quaternion negates y and z."""
+    flip = torch.tensor([-1.0, 1.0, 1.0])
+    m_root = torch.where(which[:, None, None], root * flip, root)
+    m_quats = torch.where(which[:, None, None, None], (quats * torch.tensor([1.0, -1.0, -1.0, 1.0]))[:, :, MIRROR], quats)
+    m_offsets = torch.where(which[:, None, None], (offsets * flip)[:, MIRROR], offsets)
+    m_contacts = torch.where(which[:, None, None], contacts.flip(-1), contacts)
+    return m_root, m_quats, m_offsets, m_contacts
+
+
+def _wrist_acceleration(wrists: torch.Tensor) -> torch.Tensor:
+    """World acceleration (B, W, 2, 3) of wrist paths that carry MARGIN extra frames at each end,
+    as ``dataset.wrist_acceleration`` derives it: equation 3, then the centred moving average."""
+    n = ACCEL_STEP
+    acc = (wrists[:, : -2 * n] + wrists[:, 2 * n:] - 2 * wrists[:, n:-n]) * (FPS / n) ** 2
+    return acc.unfold(1, ACCELERATION_WINDOW, 1).mean(-1)

@@ -1,0 +1,108 @@
+"""F_est's training windows as new performers (mirror, bones, speed) and the watches' errors."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from conftest import DEMO_BVH
+
+from mee_addon.bvh import read_bvh
+from mee_addon.estimation import dataset
+from mee_addon.estimation.train import SensorNoise, _dropouts, _watch_errors, recipe_with
+from mee_addon.estimation.windows import MARGIN, MIRROR, SEGMENTS, MotionAugment, WindowSource, body_scales
+from mee_addon.retarget import retarget
+from mee_addon.skeleton import SMPL_JOINTS
+
+AS_RECORDED = MotionAugment(0.0, 0.0, (1.5, 1.5), (1.0, 1.0))
+
+
+@pytest.fixture(scope="module")
+def source() -> WindowSource:
+    motion = retarget(read_bvh(DEMO_BVH))
+    arrays = dataset.clip_arrays(motion)
+    clips = dataset.MotionSet(["demo"], np.array([0, motion.num_frames]), motion.skeleton.offsets[None].astype(np.float32),
+                              arrays["root"], arrays["quats"], arrays["wrist_acc"], arrays["contacts"])
+    return WindowSource(clips, 40)
+
+
+def _starts(source: WindowSource) -> torch.Tensor:
+    """Windows with room for their filters' margins inside the clip (at its ends, frames are held)."""
+    return source.starts[MARGIN:-MARGIN:15]
+
+
+def test_a_window_left_as_recorded_is_the_recorded_one(source):
+    """Forward kinematics and accelerations redone per batch agree with the dataset's own."""
+    recorded = source.gather(_starts(source))
+    redone = source.augmented(_starts(source), torch.Generator().manual_seed(0), AS_RECORDED)
+    for key in ("pos", "glob", "local", "contacts", "offsets"):
+        assert torch.allclose(redone[key], recorded[key], atol=1e-5), key
+    assert torch.allclose(redone["acc"], recorded["acc"], atol=1e-3)  # m/s^2
+
+
+def test_the_mirror_image_exchanges_left_and_right(source):
+    recorded = source.gather(_starts(source))
+    mirrored = source.augmented(_starts(source), torch.Generator().manual_seed(0), MotionAugment(1.0, 0.0, (1.5, 1.5), (1.0, 1.0)))
+    flip = torch.tensor([-1.0, 1.0, 1.0])
+    left_wrist, right_wrist = SMPL_JOINTS.index("left_wrist"), SMPL_JOINTS.index("right_wrist")
+    assert MIRROR[left_wrist] == right_wrist and MIRROR[0] == 0
+    assert torch.allclose(mirrored["pos"], (recorded["pos"] * flip)[:, :, MIRROR[:22]], atol=1e-5)
+    # The left watch now reports the right wrist's acceleration, reflected.
+    assert torch.allclose(mirrored["acc"][:, :, 0], recorded["acc"][:, :, 1] * flip, atol=1e-3)
+    assert torch.equal(mirrored["contacts"], recorded["contacts"].flip(-1))
+    assert mirrored["mirrored"].all()
+
+
+def test_bodies_vary_bone_by_bone_within_the_stated_range():
+    aug = MotionAugment()
+    scales = body_scales(4000, torch.Generator().manual_seed(1), aug)[..., 0]
+    low, high = 0.85 * 1.45 / 1.5, 1.15 * 2.0 / 1.5
+    assert scales.min() > low - 1e-4 and scales.max() < high + 1e-4
+    for left, right in (("left_knee", "right_knee"), ("left_wrist", "right_wrist")):
+        assert torch.equal(scales[:, SMPL_JOINTS.index(left)], scales[:, SMPL_JOINTS.index(right)])
+    thigh, forearm = scales[:, SMPL_JOINTS.index("left_knee")], scales[:, SMPL_JOINTS.index("left_wrist")]
+    ratio = thigh / forearm  # the same stature, different proportions
+    assert ratio.min() < 0.8 and ratio.max() > 1.25 and len(SEGMENTS) == 11
+
+
+def test_a_faster_performance_covers_more_of_the_clip(source):
+    starts = _starts(source)
+    recorded = source.gather(starts + 0)
+    fast = source.augmented(starts, torch.Generator().manual_seed(0), MotionAugment(0.0, 0.0, (1.5, 1.5), (1.25, 1.25)))
+    assert torch.allclose(fast["speed"], torch.full((len(starts),), 1.25))
+    # Frame 4 of the fast window is recorded frame 5; frame 1 lies a quarter past recorded frame 1.
+    assert torch.allclose(fast["pos"][:, 4], recorded["pos"][:, 5], atol=1e-5)
+    between = 0.75 * recorded["pos"][:, 1, 0] + 0.25 * recorded["pos"][:, 2, 0]
+    assert torch.allclose(fast["pos"][:, 1, 0], between, atol=1e-5)  # the root, interpolated
+
+
+def test_a_tilted_watch_reports_gravity_it_should_have_removed():
+    b, w = 2000, 40
+    still = torch.eye(3).expand(b, w, 2, 3, 3)
+    noise = SensorNoise(0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, (2, 10), 0.0, 0.0)
+    rot, acc = _watch_errors(still, torch.zeros(b, w, 2, 3), noise, torch.Generator().manual_seed(2))
+    tilt = torch.rad2deg(torch.arccos(rot[..., 2, 2].clamp(max=1.0)))
+    leak = acc.norm(dim=-1)
+    assert torch.allclose(leak, 2 * 9.81 * torch.sin(torch.deg2rad(tilt) / 2), atol=1e-3)  # gravity turned by the tilt
+    assert 1.0 < float(tilt.mean()) < 2.5  # an RMS of 2 degrees about horizontal axes
+
+
+def test_a_dropped_run_of_samples_repeats_the_last_one():
+    b, w = 500, 40
+    acc = torch.arange(w, dtype=torch.float32)[None, :, None, None].expand(b, w, 2, 3).contiguous()
+    rot = torch.eye(3).expand(b, w, 2, 3, 3).contiguous()
+    _, held = _dropouts(rot, acc, SensorNoise(dropout_probability=0.5), torch.Generator().manual_seed(4))
+    frames = held[..., 0]
+    repeats = (torch.diff(frames, dim=1) == 0).sum(1)  # per window and watch
+    dropped = repeats > 0
+    assert abs(float(dropped.float().mean()) - 0.5) < 0.05
+    assert int(repeats.max()) <= 10 and int(repeats[dropped].min()) >= 1
+    assert (torch.diff(frames, dim=1) >= 0).all()  # never from the future
+
+
+def test_an_unknown_augmentation_is_named():
+    with pytest.raises(ValueError, match="unknown augmentations \\['flip'\\]"):
+        recipe_with({"flip"})
+    first = recipe_with(set())
+    assert first.motion == MotionAugment.none() and first.sensors == SensorNoise.ideal_watches()
+    assert math.isclose(first.motion.stature_m[0], 0.85 * 1.5)
