@@ -9,13 +9,21 @@ VENV := $(CACHE)/venv-$(REQ_HASH)
 NODE_DIR := $(CACHE)/node
 GLTF_VALIDATOR := gltf-validator@2.0.0-dev.3.10
 PY := .venv/bin/python
+# The second test leg: Blender 5.2 LTS (the bpy module on Python 3.13). pyenv machines need
+# PYENV_VERSION to find python3.13 (set for that command only); elsewhere it is ignored.
+PYTHON_BLENDER_52 ?= PYENV_VERSION=$${PYENV_VERSION:-3.13.0} python3.13
+REQ_52_HASH := $(shell cat requirements-blender-5.2.txt | sha256sum | cut -c1-12)
+VENV_52 := $(CACHE)/venv-blender-5.2-$(REQ_52_HASH)
+#: The tests that touch Blender: extension install, import, keys, exports, panels, jobs.
+BLENDER_TESTS := tests/test_blender_scene.py tests/test_blender_export_presets.py tests/test_extension_package.py \
+                 tests/test_blender_take.py tests/test_blender_take_scene.py tests/test_blender_keypoints.py tests/test_jobs.py
 export MEE_NODE_MODULES := $(NODE_DIR)/node_modules
 
 # Shared libraries the bpy module links even when headless (Debian package names).
 BPY_LIBS := libGL.so.1:libgl1 libX11.so.6:libx11-6 libXi.so.6:libxi6 libXrender.so.1:libxrender1 \
             libSM.so.6:libsm6 libXext.so.6:libxext6 libXfixes.so.3:libxfixes3 libxkbcommon.so.0:libxkbcommon0
 
-.PHONY: setup demo test bench lint extension clean
+.PHONY: setup setup-blender-5.2 demo test test-blender-5.2 bench lint extension clean
 
 setup: .venv/.ready $(NODE_DIR)/.ready
 
@@ -43,11 +51,25 @@ $(NODE_DIR)/.ready:
 	cd $(NODE_DIR) && npm install --silent --no-audit --no-fund --no-save $(GLTF_VALIDATOR)
 	@touch $@
 
+setup-blender-5.2: $(VENV_52)/.complete
+
+$(VENV_52)/.complete: requirements-blender-5.2.txt
+	@$(PYTHON_BLENDER_52) --version >/dev/null 2>&1 || { echo "setup-blender-5.2: python3.13 is needed (Blender 5.1+ embed Python 3.13)"; exit 1; }
+	@echo "setup-blender-5.2: creating $(VENV_52) (first run only; several minutes)"
+	rm -rf $(VENV_52) && $(PYTHON_BLENDER_52) -m venv $(VENV_52)
+	$(VENV_52)/bin/pip install -q --disable-pip-version-check -r requirements-blender-5.2.txt
+	@touch $@
+
 demo: setup
 	$(PY) -m mee_addon demo --out out
 
 test: setup
 	$(PY) -m pytest -q
+
+# The Blender-facing tests again in Blender 5.2 LTS; the capture stages that need torch run in
+# the project's own environment, as a user's Engine Python.
+test-blender-5.2: setup setup-blender-5.2
+	MEE_TEST_ENGINE_PYTHON=$(CURDIR)/$(PY) $(VENV_52)/bin/python -m pytest -q -p no:cacheprovider $(BLENDER_TESTS)
 
 bench: setup
 	$(PY) -m mee_addon bench --json

@@ -68,8 +68,11 @@ def _synth(args: argparse.Namespace) -> dict:
 
 def _run(args: argparse.Namespace) -> dict:
     from .stages import STAGES, run_stage, stage_warnings
+    from .stages.status import stages_to_run
 
-    names = args.stage or list(STAGES)
+    if args.outdated and args.stage:
+        raise InputError(None, "--outdated and --stage both choose the stages", "Give one of them")
+    names = stages_to_run(args.take) if args.outdated else args.stage or list(STAGES)
     unknown = [n for n in names if n not in STAGES]
     if unknown:
         raise InputError(None, f"unknown stages {unknown}", f"Choose from {list(STAGES)}")
@@ -85,6 +88,14 @@ def _run(args: argparse.Namespace) -> dict:
             print(f"warning ({name}): {warning}", file=sys.stderr)
             _tell_parent(args, StageWarning(name, warning))
     return results
+
+
+def _status(args: argparse.Namespace) -> dict:
+    from .stages.status import stage_states, stages_to_run
+    from .take import Take
+
+    Take(args.take)  # a folder that is no take is refused here, with its name
+    return {"stages": [state.__dict__ for state in stage_states(args.take)], "run_all": stages_to_run(args.take)}
 
 
 def _eval(args: argparse.Namespace) -> dict:
@@ -194,11 +205,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run the pipeline on a take folder: every stage, or those named")
     p.add_argument("take")
     p.add_argument("--stage", nargs="*", default=None, help="stage names, run in pipeline order (default: all)")
+    p.add_argument("--outdated", action="store_true",
+                   help="run from the first stage that is not up to date to the end (what Run All does)")
     p.add_argument("--segment", action="append", default=[], metavar="NAME=START:END",
                    help="set a calibration segment by hand, in video seconds (NAME=auto: detect it again); kept in take.json")
     p.add_argument("--swap-watches", action=argparse.BooleanOptionalAction, default=None,
                    help="the watch files are on the other wrists than their names say; kept in take.json")
     p.set_defaults(run=_run)
+
+    p = sub.add_parser("status", help="each stage of a take: done, out of date (and what changed), not run, or waiting")
+    p.add_argument("take")
+    p.set_defaults(run=_status)
 
     p = sub.add_parser("eval", help="metrics of a take that has gt.npz (cm, cm/s, degrees, milliseconds)")
     p.add_argument("take")

@@ -34,10 +34,16 @@ POLL_S = 0.2
 ROOT_PACKAGE = __package__.rpartition(".")[0]
 
 
+#: Names the Engine Python where no preferences are saved: ``MEE_ENGINE_PYTHON=... blender -b ...`` on a farm.
+ENGINE_PYTHON_VARIABLE = "MEE_ENGINE_PYTHON"
+
+
 def engine_python() -> str | None:
-    """The Python the preferences name for the engine's jobs, or None for Blender's own."""
+    """The Python the preferences name for the engine's jobs (else the environment's
+    MEE_ENGINE_PYTHON), or None for Blender's own."""
     addon = bpy.context.preferences.addons.get(ROOT_PACKAGE)
     path = getattr(addon.preferences, "engine_python", "") if addon is not None and addon.preferences else ""
+    path = path or os.environ.get(ENGINE_PYTHON_VARIABLE, "")
     return bpy.path.abspath(path) if path else None
 
 

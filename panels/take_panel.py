@@ -13,10 +13,18 @@ from .. import job_state
 from ..mee_addon.artefacts import CalibrationSummary, StageRecord, read_calibration, read_import, read_stage_record
 from ..mee_addon.errors import InputError
 from ..mee_addon.stages import STAGES
+from ..mee_addon.stages.status import StageState, stage_states
 from ..operators.import_take import TAKE_PROP
 from .sidebar import MEESidebar
 
 Line = tuple[str, str]
+#: How each stage state looks on its button.
+STATE_ICONS = {"done": "CHECKMARK", "out_of_date": "FILE_REFRESH", "not_run": "PLAY", "waiting": "LOCKED"}
+
+
+def stage_line(state: StageState) -> Line:
+    """A stage's state as the panel says it: its label and the one-line reason."""
+    return f"{STAGES[state.stage].label}: {state.reason}", STATE_ICONS[state.state]
 
 
 def summary_lines(folder: Path) -> list[Line]:
@@ -69,19 +77,23 @@ def _labels(layout, lines: list[Line]) -> None:
 
 
 def _draw_stages(layout, folder: Path, busy: bool) -> None:
-    for stage in STAGES.values():
-        if stage.name == "import":
+    row = layout.row()
+    row.enabled = not busy
+    row.operator("mee.run_all", icon="PLAY")
+    for state in stage_states(folder):
+        stage = STAGES[state.stage]
+        if stage.name == "import":  # Import Take above is its button
+            text, icon = stage_line(state)
+            layout.label(text=text, icon=icon)
             continue
-        record = read_stage_record(folder, stage.name)
         row = layout.row(align=True)
-        row.enabled = not busy
-        op = row.operator("mee.run_stage", text=stage.label, icon="CHECKMARK" if record else "PLAY")
+        row.enabled = not busy and state.state != "waiting"
+        op = row.operator("mee.run_stage", text=stage.label, icon=STATE_ICONS[state.state])
         op.stage = stage.name
-        if record:
-            row.label(text=f"{record.seconds:.1f} s")
-        if record and stage.name == "slam":
-            _labels(layout, stabilisation_lines(folder, record))
-        if record and stage.name == "optimise":
+        layout.label(text=f"    {state.reason}")
+        if state.state == "done" and stage.name == "slam":
+            _labels(layout, stabilisation_lines(folder))
+        if state.state == "done" and stage.name == "optimise":
             row = layout.row(align=True)
             row.operator("mee.use_motion", text="Estimated", icon="ARMATURE_DATA").which = "estimated"
             row.operator("mee.use_motion", text="Optimised", icon="POSE_HLT").which = "optimised"

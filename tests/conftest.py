@@ -15,6 +15,17 @@ BANDAI_CLIPS = [DEMO_BVH, *sorted(BANDAI_DIR.glob("*.bvh"))]
 
 
 @pytest.fixture(scope="session")
+def engine_python() -> str:
+    """The Python that runs the capture stages for an extension under test: this one, or in
+    the Blender 5.2 leg (whose Python 3.13 has no torch) the project's own environment, as a
+    user's *Engine Python* would be."""
+    import os
+    import sys
+
+    return os.environ.get("MEE_TEST_ENGINE_PYTHON", sys.executable)
+
+
+@pytest.fixture(scope="session")
 def demo_clip():
     return read_bvh(DEMO_BVH)
 
@@ -30,31 +41,58 @@ def blender():
 CLIP_SECONDS = 2.0
 
 
+def _in_engine(engine_python: str, *argv: str) -> dict:
+    """The engine's command line run in the Engine Python; its JSON result."""
+    import json
+    import subprocess
+
+    done = subprocess.run([engine_python, "-m", "mee_addon", *argv, "--json"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=1200)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _own_engine(engine_python: str) -> bool:
+    import sys
+
+    return engine_python == sys.executable
+
+
 @pytest.fixture(scope="session")
-def short_take(tmp_path_factory):
+def short_take(tmp_path_factory, engine_python):
     """One synthetic take shared by the test modules: the protocol plus two seconds of walk."""
     import numpy as np
 
     from mee_addon.bvh import write_bvh
     from mee_addon.retarget import retarget
-    from mee_addon.synth.session import synthesise
 
     folder = tmp_path_factory.mktemp("synth")
     clip = retarget(read_bvh(DEMO_BVH)).slice(0, int(CLIP_SECONDS * 30))
     write_bvh(folder / "short.bvh", clip)
-    summary = synthesise(folder / "short.bvh", folder / "take", seed=3)
+    if _own_engine(engine_python):
+        from mee_addon.synth.session import synthesise
+
+        summary = synthesise(folder / "short.bvh", folder / "take", seed=3)
+    else:
+        summary = _in_engine(engine_python, "synth", "--bvh", str(folder / "short.bvh"), "--out", str(folder / "take"),
+                             "--seed", "3")
     gt = dict(np.load(folder / "take" / "gt.npz"))
     return {"dir": folder / "take", "summary": summary, "gt": gt}
 
 
 @pytest.fixture(scope="session")
-def take_at_60(short_take, tmp_path_factory):
+def take_at_60(short_take, tmp_path_factory, engine_python):
     """The short take filmed at 60 fps, as GoPros often are, through every stage."""
+    take = tmp_path_factory.mktemp("fps60") / "take"
+    bvh = str(short_take["dir"].parent / "short.bvh")
+    if not _own_engine(engine_python):
+        _in_engine(engine_python, "synth", "--bvh", bvh, "--out", str(take), "--seed", "3", "--fps", "60")
+        _in_engine(engine_python, "run", str(take))
+        return take
     from mee_addon.stages import STAGES, run_stage
     from mee_addon.synth.session import synthesise
 
-    take = tmp_path_factory.mktemp("fps60") / "take"
-    synthesise(short_take["dir"].parent / "short.bvh", take, seed=3, fps=60.0)
+    synthesise(bvh, take, seed=3, fps=60.0)
     for stage in STAGES:
         run_stage(take, stage, lambda fraction, message: None)
     return take

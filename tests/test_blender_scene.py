@@ -55,8 +55,9 @@ def _action_apis():
 
 
 def test_this_blender_has_the_action_api_we_expect():
-    expected = {(5, 0): ["slotted", "layered"], (4, 4): ["layered", "legacy"], (4, 2): ["legacy"]}
-    assert _action_apis()[: len(expected.get(bpy.app.version[:2], []))] == expected.get(bpy.app.version[:2], _action_apis())
+    version = bpy.app.version[:2]
+    expected = ["slotted", "layered"] if version >= (5, 0) else ["layered", "legacy"] if version >= (4, 4) else ["legacy"]
+    assert _action_apis() == expected
 
 
 @pytest.mark.parametrize("api", _action_apis())

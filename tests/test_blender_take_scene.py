@@ -167,3 +167,33 @@ def test_lost_frames_hold_the_nearest_tracked_pose(blender):
     tracked = np.array([False, True, True, False, False, True])
     _, held = blender("take_scene").hold_untracked(R, p, tracked)
     np.testing.assert_array_equal(held[:, 0], [3.0, 3.0, 6.0, 6.0, 15.0, 15.0])
+
+
+def test_run_all_resumes_from_the_first_stage_that_is_out_of_date(extension, take_at_60, engine_python, tmp_path,
+                                                                   monkeypatch):
+    import os
+    import shutil
+    import sys
+
+    from mee_addon.artefacts import read_stage_record
+    from mee_addon.stages.status import stage_states, stages_to_run
+
+    if engine_python != sys.executable:  # the stages that need torch run where it is, as for a user
+        monkeypatch.setenv("MEE_ENGINE_PYTHON", engine_python)
+    take = tmp_path / "take"
+    shutil.copytree(take_at_60, take)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert bpy.ops.mee.import_take(directory=str(take)) == {"FINISHED"}  # runs the import stage again
+    panel = extension.panels.take_panel
+    lines = dict(panel.stage_line(s) for s in stage_states(take))
+    assert lines["Solve Camera: done in " + f"{read_stage_record(take, 'slam').seconds:.1f} s"] == "CHECKMARK"
+    assert lines["Calibrate: import.json changed since it ran"] == "FILE_REFRESH"
+    assert stages_to_run(take) == ["calibrate", "estimate", "keypoints", "optimise"]
+    slam_finished = read_stage_record(take, "slam").finished
+    assert bpy.ops.mee.run_all() == {"FINISHED"}
+    assert [s.state for s in stage_states(take)] == ["done"] * 6 and stages_to_run(take) == []
+    assert read_stage_record(take, "slam").finished == slam_finished  # up to date, so not run again
+    performer = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    assert performer.animation_data.action is not None
+    os.utime(take / "keypoints.json", (os.path.getmtime(take / "keypoints.json") + 5,) * 2)  # a correction saved
+    assert stages_to_run(take) == ["optimise"]

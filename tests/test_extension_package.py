@@ -81,7 +81,8 @@ def test_every_icon_the_panels_and_operators_name_exists_in_blender():
     assert named <= known, sorted(named - known)
 
 
-def test_in_a_blender_without_the_capture_packages_the_stages_run_in_the_engine_python(built_zip, short_take, tmp_path):
+def test_in_a_blender_without_the_capture_packages_the_stages_run_in_the_engine_python(built_zip, short_take, tmp_path,
+                                                                                      engine_python):
     """Blender ships numpy only: the extension still registers, BVH and exports work, a stage says
     what is missing and where to fix it, and with *Engine Python* set the stage runs there."""
     user, take = tmp_path / "blender_user", tmp_path / "take"
@@ -90,7 +91,7 @@ def test_in_a_blender_without_the_capture_packages_the_stages_run_in_the_engine_
     env = {**os.environ, "BLENDER_USER_RESOURCES": str(user), "PYTHONPATH": str(hide)}
     done = subprocess.run(
         [sys.executable, str(ROOT / "tests" / "blender_scripts" / "stock_blender.py"), str(built_zip), str(DEMO_BVH),
-         str(tmp_path), str(take), sys.executable],
+         str(tmp_path), str(take), engine_python],
         capture_output=True, text=True, env=env, timeout=300,
     )
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
@@ -106,4 +107,4 @@ def test_in_a_blender_without_the_capture_packages_the_stages_run_in_the_engine_
     assert report["engine_python_import"] is None and report["clip_loaded"]
     assert json.loads((take / "import.json").read_text())["video"]["frames"] == short_take["summary"]["frames"]
     assert ["Estimate Motion: ready", "CHECKMARK"] in report["engine_python_check"]
-    assert report["engine_command"] == [sys.executable, "-m", "mee_addon"]
+    assert report["engine_command"] == [engine_python, "-m", "mee_addon"]

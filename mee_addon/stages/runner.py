@@ -91,7 +91,7 @@ def _commit(folder: Path, staging: Path, stage: Stage, record: dict[str, Any]) -
     shutil.rmtree(staging)
 
 
-def _fingerprint(path: Path, folder: Path) -> dict[str, Any]:
+def fingerprint(path: Path, folder: Path) -> dict[str, Any]:
     info = path.stat()
     name = path.name if path.parent == folder else str(path)
     return {"file": name, "bytes": info.st_size, "modified": datetime.fromtimestamp(info.st_mtime, UTC).isoformat()}
@@ -132,7 +132,7 @@ def run_stage(take_dir: str | os.PathLike, name: str, report: Report = silent) -
         record = {
             "stage": stage.name, "engine_version": __version__, "finished": datetime.now(UTC).isoformat(),
             "seconds": round(time.perf_counter() - start, 3),
-            "inputs": [_fingerprint(p, folder) for p in [*(take.path(n) for n in (*stage.inputs, *stage.optional_inputs)), *run.used]
+            "inputs": [fingerprint(p, folder) for p in [*(take.path(n) for n in (*stage.inputs, *stage.optional_inputs)), *run.used]
                        if p.is_file()],
             "warnings": run.warnings, "summary": summary,
         }
