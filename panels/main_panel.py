@@ -13,6 +13,7 @@ class MEE_PT_main(MEESidebar, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         layout.operator("mee.import_bvh", icon="IMPORT")
+        layout.operator("mee.retarget", icon="OUTLINER_OB_ARMATURE")  # with the user's rig active
         performer = active_performer(context)
         box = layout.box()
         if performer is None:
