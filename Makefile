@@ -16,7 +16,8 @@ REQ_52_HASH := $(shell cat requirements-blender-5.2.txt | sha256sum | cut -c1-12
 VENV_52 := $(CACHE)/venv-blender-5.2-$(REQ_52_HASH)
 #: The tests that touch Blender: extension install, import, keys, exports, panels, jobs.
 BLENDER_TESTS := tests/test_blender_scene.py tests/test_blender_export_presets.py tests/test_extension_package.py \
-                 tests/test_blender_take.py tests/test_blender_take_scene.py tests/test_blender_keypoints.py tests/test_jobs.py
+                 tests/test_blender_take.py tests/test_blender_take_scene.py tests/test_blender_keypoints.py tests/test_jobs.py \
+                 tests/test_blender_retarget.py
 export MEE_NODE_MODULES := $(NODE_DIR)/node_modules
 
 # Shared libraries the bpy module links even when headless (Debian package names).

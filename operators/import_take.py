@@ -55,6 +55,7 @@ class MEE_OT_import_take(bpy.types.Operator):
 
     bl_idname = "mee.import_take"
     bl_label = "Import Take"
+    bl_options = {"REGISTER", "UNDO"}
 
     directory: StringProperty(name="Take Folder", subtype="DIR_PATH", description="A folder with take.json")
     watch_left: StringProperty(name="Left Watch CSV", subtype="FILE_PATH")

@@ -42,10 +42,14 @@ OTHER_BODY = {"stature": 1.20, "left_knee": 1.1, "right_knee": 1.1, "left_ankle"
 
 
 def other_body(motion: Motion) -> Motion:
-    """The motion's local rotations performed on ``OTHER_BODY``; its root moves with the body's scale."""
+    """The motion's local rotations performed on ``OTHER_BODY``: its travel scaled by the stature,
+    its height set so the feet are as low over the clip as the performer's (longer legs lift the hips)."""
     factors = np.array([OTHER_BODY.get(name, 1.0) for name in SMPL_JOINTS]) * OTHER_BODY["stature"]
     skeleton = replace(motion.skeleton, offsets=motion.skeleton.offsets * factors[:, None])
-    return replace(motion, skeleton=skeleton, root_translation=motion.root_translation * OTHER_BODY["stature"])
+    moved = replace(motion, skeleton=skeleton, root_translation=motion.root_translation * OTHER_BODY["stature"])
+    feet = [SMPL_JOINTS.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
+    lift = motion.joint_positions()[:, feet, 2].min() - moved.joint_positions()[:, feet, 2].min()
+    return replace(moved, root_translation=moved.root_translation + [0.0, 0.0, lift])
 
 
 KEYS = ("mpjpe_cm", "rmpjpe_cm", "root_pe_cm", "mpjve_cms", "jitter", "jitter_gt", "wrist_pe_cm")

@@ -25,6 +25,17 @@ def engine_python() -> str:
     return os.environ.get("MEE_TEST_ENGINE_PYTHON", sys.executable)
 
 
+@pytest.fixture()
+def operators_engine(engine_python, monkeypatch):
+    """Operators that run stages in background Blender run them in the Engine Python where
+    this Python lacks the stages' packages (the 5.2 leg), as they would for a user."""
+    import sys
+
+    if engine_python != sys.executable:
+        monkeypatch.setenv("MEE_ENGINE_PYTHON", engine_python)
+    return engine_python
+
+
 @pytest.fixture(scope="session")
 def demo_clip():
     return read_bvh(DEMO_BVH)

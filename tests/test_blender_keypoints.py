@@ -23,7 +23,7 @@ def _projected_wrist(take, frame):
 
 
 @pytest.fixture()
-def take_in_blender(take_at_60, extension, tmp_path):
+def take_in_blender(take_at_60, extension, operators_engine, tmp_path):
     take = tmp_path / "take"
     shutil.copytree(take_at_60, take)
     bpy.ops.wm.read_factory_settings(use_empty=True)

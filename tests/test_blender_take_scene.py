@@ -169,17 +169,13 @@ def test_lost_frames_hold_the_nearest_tracked_pose(blender):
     np.testing.assert_array_equal(held[:, 0], [3.0, 3.0, 6.0, 6.0, 15.0, 15.0])
 
 
-def test_run_all_resumes_from_the_first_stage_that_is_out_of_date(extension, take_at_60, engine_python, tmp_path,
-                                                                   monkeypatch):
+def test_run_all_resumes_from_the_first_stage_that_is_out_of_date(extension, take_at_60, operators_engine, tmp_path):
     import os
     import shutil
-    import sys
 
     from mee_addon.artefacts import read_stage_record
     from mee_addon.stages.status import stage_states, stages_to_run
 
-    if engine_python != sys.executable:  # the stages that need torch run where it is, as for a user
-        monkeypatch.setenv("MEE_ENGINE_PYTHON", engine_python)
     take = tmp_path / "take"
     shutil.copytree(take_at_60, take)
     bpy.ops.wm.read_factory_settings(use_empty=True)

@@ -53,6 +53,19 @@ def test_the_mirror_image_exchanges_left_and_right(source):
     assert mirrored["mirrored"].all()
 
 
+def test_a_taller_performer_is_the_recorded_one_scaled_feet_on_the_floor(source):
+    """Stature alone scales every position, the hips' height and travel included; bones of their
+    own lengths keep the feet on the floor as the performer's were."""
+    recorded = source.gather(_starts(source))
+    tall = source.augmented(_starts(source), torch.Generator().manual_seed(0), MotionAugment(0.0, 0.0, (2.0, 2.0), (1.0, 1.0)))
+    assert torch.allclose(tall["pos"], recorded["pos"] * 2.0 / 1.5, atol=1e-5)
+    varied = source.augmented(_starts(source), torch.Generator().manual_seed(5), MotionAugment(0.0, 0.15, (1.45, 2.0), (1.0, 1.0)))
+    feet = [SMPL_JOINTS.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
+    legs = varied["offsets"][:, 4:8:3].norm(dim=-1).sum(-1) / recorded["offsets"][:, 4:8:3].norm(dim=-1).sum(-1)
+    lowest = varied["pos"][:, :, feet, 2].amin(dim=(1, 2))
+    assert torch.allclose(lowest, recorded["pos"][:, :, feet, 2].amin(dim=(1, 2)) * legs, atol=0.03)
+
+
 def test_bodies_vary_bone_by_bone_within_the_stated_range():
     aug = MotionAugment()
     scales = body_scales(4000, torch.Generator().manual_seed(1), aug)[..., 0]

@@ -27,7 +27,10 @@ from .features import BODY_JOINTS, decode_world, input_features
 from .inputs import SensorInputs
 from .result import Estimate
 
-DEFAULT_OVERLAP = 2
+#: Windows blended per frame. Four (a window every 10 frames) against two: on the validation
+#: split MPJVE 31.4 -> 30.6 cm/s and jitter 175 -> 165 m/s^3 on unseen styles, 11.3 -> 10.9 cm/s
+#: on seen ones, MPJPE 0.04 cm lower; eight gains a further 1-2 % at twice the cost.
+DEFAULT_OVERLAP = 4
 BATCH_WINDOWS = 256
 
 

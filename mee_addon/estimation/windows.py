@@ -39,6 +39,7 @@ SEGMENTS = {
     "hands": ("left_hand", "right_hand"),
 }
 SEGMENT_OF_JOINT = torch.tensor([next((i for i, js in enumerate(SEGMENTS.values()) if n in js), -1) for n in SMPL_JOINTS])
+LEG_JOINTS = [SMPL_JOINTS.index(n) for n in ("left_knee", "left_ankle")]  # the thigh's and the shin's scale
 #: The clips' performer's stature, metres: body scale 1 (the archive's notes).
 ARCHIVE_STATURE_M = 1.50
 
@@ -105,7 +106,11 @@ class WindowSource:
         root = self.root[lo] * (1 - frac) + self.root[hi] * frac
         quats = rt.quat_slerp(self.quats[lo], self.quats[hi], frac.expand(-1, -1, self.quats.shape[1]))
         contacts = torch.where(frac > 0.5, self.contacts[hi], self.contacts[lo])
-        offsets = self.offsets[self.clip[starts]] * body_scales(b, gen, aug)
+        scales = body_scales(b, gen, aug)
+        offsets = self.offsets[self.clip[starts]] * scales
+        # The hips ride on the legs: their height (and the stride) grow with the legs' length,
+        # so the new body's feet meet the floor where the performer's did.
+        root = root * scales[:, LEG_JOINTS].mean(dim=1)[:, None]
         mirrored = torch.rand(b, generator=gen) < aug.mirror_probability
         root, quats, offsets, contacts = _mirror(mirrored, root, quats, offsets, contacts)
         local = rt.quat_to_matrix(quats)
