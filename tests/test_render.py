@@ -286,16 +286,21 @@ def test_pycolmap_recovers_the_head_motion(room, tmp_path):
         cv2.imwrite(str(images / f"{i:03d}.png"), render_frame(room, k, R_wc, p_wc, size))
 
     database = tmp_path / "database.db"
+    pycolmap.set_random_seed(0)  # RANSAC's draws: unseeded, the error wandered 1.6-2.8 cm between runs
     reader = pycolmap.ImageReaderOptions(camera_model="PINHOLE",
                                          camera_params=",".join(str(v) for v in k[[0, 1, 0, 1], [0, 1, 2, 2]]))
     extraction = pycolmap.FeatureExtractionOptions()
     extraction.sift.max_num_features = 2048
     extraction.sift.first_octave = 0
+    extraction.num_threads = 1
     pycolmap.extract_features(database, images, camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
                               extraction_options=extraction, device=pycolmap.Device.cpu)
+    matching = pycolmap.FeatureMatchingOptions()
+    matching.num_threads = 1
     pycolmap.match_sequential(database, pairing_options=pycolmap.SequentialPairingOptions(overlap=8),
-                              device=pycolmap.Device.cpu)
+                              matching_options=matching, device=pycolmap.Device.cpu)
     options = pycolmap.IncrementalPipelineOptions()
+    options.num_threads = 1  # with the seed and one thread at each step, the same model every run
     options.ba_refine_focal_length = False
     options.ba_refine_principal_point = False
     options.ba_refine_extra_params = False
