@@ -52,14 +52,15 @@ $(NODE_DIR)/.ready:
 	cd $(NODE_DIR) && npm install --silent --no-audit --no-fund --no-save $(GLTF_VALIDATOR)
 	@touch $@
 
-setup-blender-5.2: $(VENV_52)/.complete
-
-$(VENV_52)/.complete: requirements-blender-5.2.txt
+# The environment is keyed by its requirements' hash, so a fresh clone (whose files are all
+# new) reuses it; only a missing .complete rebuilds it.
+setup-blender-5.2:
 	@$(PYTHON_BLENDER_52) --version >/dev/null 2>&1 || { echo "setup-blender-5.2: python3.13 is needed (Blender 5.1+ embed Python 3.13)"; exit 1; }
-	@echo "setup-blender-5.2: creating $(VENV_52) (first run only; several minutes)"
-	rm -rf $(VENV_52) && $(PYTHON_BLENDER_52) -m venv $(VENV_52)
-	$(VENV_52)/bin/pip install -q --disable-pip-version-check -r requirements-blender-5.2.txt
-	@touch $@
+	@if [ ! -f $(VENV_52)/.complete ]; then \
+	  echo "setup-blender-5.2: creating $(VENV_52) (first run only; several minutes)"; \
+	  rm -rf $(VENV_52) && $(PYTHON_BLENDER_52) -m venv $(VENV_52) && \
+	  $(VENV_52)/bin/pip install -q --disable-pip-version-check -r requirements-blender-5.2.txt && \
+	  touch $(VENV_52)/.complete; fi
 
 demo: setup
 	$(PY) -m mee_addon demo --out out
