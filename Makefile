@@ -17,7 +17,7 @@ VENV_52 := $(CACHE)/venv-blender-5.2-$(REQ_52_HASH)
 #: The tests that touch Blender: extension install, import, keys, exports, panels, jobs.
 BLENDER_TESTS := tests/test_blender_scene.py tests/test_blender_export_presets.py tests/test_extension_package.py \
                  tests/test_blender_take.py tests/test_blender_take_scene.py tests/test_blender_keypoints.py tests/test_jobs.py \
-                 tests/test_blender_retarget.py
+                 tests/test_blender_retarget.py tests/test_blender_workflow.py
 export MEE_NODE_MODULES := $(NODE_DIR)/node_modules
 
 # Shared libraries the bpy module links even when headless (Debian package names).
@@ -79,11 +79,10 @@ bench: setup
 lint: setup
 	$(PY) -m ruff check .
 
-# The installable extension zip, built by Blender's own extension tool.
+# The installable extension zips, one per platform (linux-x64, windows-x64, macos-arm64), each
+# with the wheels extension-wheels.txt pins for Python 3.11 and 3.13, built by Blender's own tool.
 extension: setup
-	mkdir -p dist
-	$(PY) "$$($(PY) -c 'import bpy, os; print(os.path.join(bpy.utils.system_resource("SCRIPTS"), "addons_core", "bl_pkg", "cli", "blender_ext.py"))')" \
-	  build --source-dir . --output-dir dist
+	$(PY) scripts/build_extension.py --output-dir dist
 
 clean:
 	rm -rf out dist .venv .pytest_cache

@@ -8,6 +8,7 @@ The Blender extension's entry point. It registers the operators, the sidebar pan
 import bpy
 
 from . import operators, panels, preferences
+from .operators import torch_location
 
 _cli_handle = None
 
@@ -20,6 +21,7 @@ def _run_cli(argv: list[str]) -> int:
 
 def register() -> None:
     global _cli_handle
+    torch_location.use_installed()
     preferences.register()
     operators.register()
     panels.register()

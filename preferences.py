@@ -1,14 +1,17 @@
-"""The extension's preferences: the Python that runs the capture pipeline's background jobs.
+"""The extension's preferences: PyTorch for the estimate and optimise stages, and, as the
+advanced option, another Python for the background jobs.
 
-Blender bundles numpy and none of what the capture stages need (scipy, OpenCV, pycolmap,
-torch, about 1.5 GB with their libraries), so a Blender as installed runs BVH import and
-the exports, and the stages run in a Python that has those packages: the project's own
-environment (``make setup``) or any Python 3.11 with ``requirements.txt`` installed.
+The extension's zip bundles what import, camera tracking and calibration need (scipy, OpenCV,
+pycolmap, matplotlib); PyTorch is too large to bundle, so *Install PyTorch (CPU)* fetches it
+into the extension's own folder. *Engine Python* instead names an interpreter that has
+everything (the project's own environment, ``make setup``), for studios that manage their own.
 """
 
 import bpy
 from bpy.props import StringProperty
 
+from . import job_state
+from .operators import install_torch
 from .operators.check_engine import check_lines
 
 
@@ -22,11 +25,36 @@ class MEE_AP_preferences(bpy.types.AddonPreferences):
 
     def draw(self, context):
         layout = self.layout
-        layout.prop(self, "engine_python")
-        layout.operator("mee.check_engine", icon="VIEWZOOM")
-        column = layout.column(align=True)
+        self._draw_torch(layout.box())
+        box = layout.box()
+        box.label(text="Advanced: run the background jobs in another Python", icon="SCRIPT")
+        box.prop(self, "engine_python")
+        box.operator("mee.check_engine", icon="VIEWZOOM")
+        column = box.column(align=True)
         for text, icon in check_lines():
             column.label(text=text, icon=icon)
+
+    @staticmethod
+    def _draw_torch(box):
+        box.label(text="PyTorch (CPU): Estimate Motion and Optimise Motion need it", icon="PACKAGE")
+        running = job_state.running(install_torch.JOB_KEY)
+        if running is not None:
+            row = box.row()
+            row.progress(factor=running.progress, text=running.message)
+            row.operator("mee.cancel_torch_install", icon="CANCEL")
+            return
+        installed = install_torch.installed_text()
+        if installed:
+            box.label(text=f"{installed} is installed", icon="CHECKMARK")
+        finished = job_state.finished(install_torch.JOB_KEY)
+        if finished is not None and finished.error:
+            box.label(text=f"The last install did not finish: {finished.error}", icon="ERROR")
+        if install_torch.needs_online_access() and not bpy.app.online_access:
+            box.label(text="Downloading needs online access: Preferences > System > Network", icon="INFO")
+        if installed:
+            box.operator("mee.install_torch", text="Reinstall PyTorch (CPU)", icon="IMPORT")
+        else:
+            box.operator("mee.install_torch", icon="IMPORT")
 
 
 CLASSES = (MEE_AP_preferences,)

@@ -40,6 +40,16 @@ def _doctor(args: argparse.Namespace) -> dict:
     return diagnose()
 
 
+def _install_torch(args: argparse.Namespace) -> dict:
+    from . import torch_install
+
+    if args.plan:
+        return torch_install.plan(args.source)
+    if not args.target:
+        raise InputError("--target", "is needed to install", "Name the folder PyTorch goes into, or pass --plan")
+    return torch_install.install(args.target, args.source, progress=_reporter(args, "Install PyTorch"))
+
+
 def _inspect(args: argparse.Namespace) -> dict:
     path = Path(args.file)
     suffix = path.suffix.lower()
@@ -178,6 +188,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("doctor", help="which of the engine's jobs this Python can run, and what to install for the rest")
     p.set_defaults(run=_doctor)
+
+    p = sub.add_parser("install-torch", help="install PyTorch's CPU build (for the estimate and optimise stages) into a folder")
+    p.add_argument("--target", help="the folder to install into; what is there is replaced only when the install succeeds")
+    p.add_argument("--source", default=None,
+                   help="an index URL, a folder of wheels, or 'pip' for pip's own configuration (default: $MEE_TORCH_INDEX, "
+                        "else PyTorch's CPU index)")
+    p.add_argument("--plan", action="store_true", help="only say what would be downloaded and its size")
+    p.set_defaults(run=_install_torch)
 
     p = sub.add_parser("inspect", help="what the readers find in a BVH, watch CSV or video file")
     p.add_argument("file")

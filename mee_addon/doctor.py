@@ -89,6 +89,10 @@ def diagnose() -> dict:
 def missing_package_message(work: str, exc: ModuleNotFoundError, python: str = sys.executable) -> str:
     """What to tell a user whose ``work`` stopped on a package this Python lacks."""
     package = (exc.name or "").partition(".")[0]
+    if package in {"torch", "roma"}:
+        return (f"{work} needs PyTorch, which {python} does not have; in Blender, press 'Install PyTorch (CPU)' in "
+                "Preferences > Add-ons > MEE Mocap (or set 'Engine Python' there to a Python that has it); "
+                "outside Blender: pip install torch --index-url https://download.pytorch.org/whl/cpu")
     return (f"{work} needs the Python package '{package}', which {python} does not have; in Blender, set the "
             "MEE Mocap preference 'Engine Python' to a Python that has the engine's packages "
             "(python -m mee_addon doctor lists them), or install the package for this Python")

@@ -1,5 +1,8 @@
 """Export the active performer (armature, body and action) as FBX, glTF binary, USD or BVH."""
 
+import time
+from pathlib import Path
+
 import bpy
 from bpy.props import EnumProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
@@ -15,6 +18,10 @@ ROOT_MOTION_ITEMS = [
     ("in_place", "In Place", "The travel removed: the hips stay over the first frame's spot"),
     ("root_bone", "Root Bone", "The travel on a new 'root' bone at the floor, parent of the pelvis"),
 ]
+
+
+#: The scene's last export as the panel shows it: file, preset and time.
+LAST_EXPORT_PROP = "mee_last_export"
 
 
 def active_performer(context) -> bpy.types.Object | None:
@@ -65,5 +72,7 @@ class MEE_OT_export_performer(bpy.types.Operator, ExportHelper):
         except OutputError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        preset = "Blender" if self.preset == "blender" else self.preset.title()
+        context.scene[LAST_EXPORT_PROP] = f"{Path(path).name} ({preset}, {time.strftime('%H:%M')})"
         self.report({"INFO"}, f"Exported {path}")
         return {"FINISHED"}

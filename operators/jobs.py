@@ -28,6 +28,7 @@ import bpy
 
 from .. import job_state
 from ..mee_addon.messages import Error, Message, Progress, Result, StageWarning, decode
+from . import torch_location
 
 EXTENSION_DIR = Path(__file__).resolve().parents[1]
 POLL_S = 0.2
@@ -50,20 +51,23 @@ def engine_python() -> str | None:
 def child_environment(own_python: bool = True) -> dict[str, str]:
     """The parent's environment with the engine importable. Blender's packages (and any
     PYTHONPATH Blender was started with) only reach Blender's own Python: another
-    interpreter brings its own, and Blender's numpy need not match them."""
+    interpreter brings its own, and Blender's numpy need not match them. PyTorch installed
+    from the preferences comes last, so Blender's own numpy is the one found."""
     env = dict(os.environ)
     if not own_python:
         env["PYTHONPATH"] = str(EXTENSION_DIR)
         return env
     paths = [str(EXTENSION_DIR)] + [p for p in sys.path if p.endswith("site-packages") and os.path.isdir(p)]
+    paths += [str(folder)] if (folder := torch_location.installed_folder()) else []
     env["PYTHONPATH"] = os.pathsep.join(paths + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     env["PYTHONNOUSERSITE"] = "1"
     return env
 
 
-def engine_command() -> tuple[list[str], dict[str, str]]:
-    """How to start ``python -m mee_addon``: the interpreter and its environment."""
-    python = engine_python()
+def engine_command(own_python: bool = False) -> tuple[list[str], dict[str, str]]:
+    """How to start ``python -m mee_addon``: the interpreter and its environment; Blender's
+    own with ``own_python`` (installing into Blender's Python), else the preferences' choice."""
+    python = None if own_python else engine_python()
     if python is None:
         return [sys.executable, "-m", "mee_addon"], child_environment()
     if not (os.path.isfile(python) and os.access(python, os.X_OK)):
@@ -80,7 +84,7 @@ class Job:
     waiting, ``wait`` blocks on the same queue.
     """
 
-    def __init__(self, argv: list[str], label: str) -> None:
+    def __init__(self, argv: list[str], label: str, own_python: bool = False) -> None:
         self.label = label
         self.progress = 0.0
         self.message = "starting"
@@ -92,7 +96,7 @@ class Job:
         self._ended = False
         self._messages: queue.Queue[Message | None] = queue.Queue()
         self._stderr: list[str] = []
-        command, env = engine_command()
+        command, env = engine_command(own_python)
         self._process = subprocess.Popen(
             [*command, *argv, "--progress", "json", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
         )
@@ -198,10 +202,11 @@ def run_stage_now(folder: Path, stage: str) -> str | None:
     return None
 
 
-def start(key: str, argv: list[str], label: str, on_done: Callable[[Job], None]) -> Job:
-    """Start a job for the take ``key`` and poll it from a timer; ``on_done`` runs on the
-    main thread if it succeeds. RuntimeError while the take has a job running."""
-    job = job_state.begin(key, lambda: Job(argv, label))
+def start(key: str, argv: list[str], label: str, on_done: Callable[[Job], None], own_python: bool = False) -> Job:
+    """Start a job for the take ``key`` (or other work, such as installing PyTorch) and poll it
+    from a timer; ``on_done`` runs on the main thread if it succeeds. RuntimeError while
+    ``key`` has a job running."""
+    job = job_state.begin(key, lambda: Job(argv, label, own_python))
 
     def tick() -> float | None:
         if not job.poll():
@@ -220,5 +225,5 @@ def start(key: str, argv: list[str], label: str, on_done: Callable[[Job], None])
 def _redraw() -> None:
     for window in getattr(bpy.context.window_manager, "windows", []):
         for area in window.screen.areas:
-            if area.type == "VIEW_3D":
+            if area.type in {"VIEW_3D", "PREFERENCES"}:
                 area.tag_redraw()

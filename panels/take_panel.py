@@ -10,10 +10,13 @@ from pathlib import Path
 import bpy
 
 from .. import job_state
+from ..bl_scene.armature import JOINTS_PROP
+from ..bl_scene.rig_retarget import BONE_MAP_PROP
 from ..mee_addon.artefacts import CalibrationSummary, StageRecord, read_calibration, read_import, read_stage_record
 from ..mee_addon.errors import InputError
 from ..mee_addon.stages import STAGES
 from ..mee_addon.stages.status import StageState, stage_states
+from ..operators.export_performer import LAST_EXPORT_PROP
 from ..operators.import_take import TAKE_PROP
 from .sidebar import MEESidebar
 
@@ -69,6 +72,37 @@ def calibration_lines(calibration: CalibrationSummary) -> list[Line]:
         hand = "set by hand" if seg.source != "detected" else f"detected, {seg.confidence:.0%}"
         lines.append((f"{name}: {seg.start_s:.2f}-{seg.end_s:.2f} s ({hand})", "NONE"))
     return lines
+
+
+def delivery_lines(scene: bpy.types.Scene) -> list[Line]:
+    """The two steps after the stages, Retarget and Export, each as its state line. Both work
+    on what Blender holds (the performer's action, the user's rig), not on the take's files."""
+    armatures = [o for o in scene.objects if o.type == "ARMATURE"]
+    moving = [o for o in armatures if JOINTS_PROP in o and o.animation_data and o.animation_data.action]
+    rigs = [o.name for o in armatures if BONE_MAP_PROP in o]
+    if rigs:
+        retarget = (f"Retarget: done onto {', '.join(rigs)}", "CHECKMARK")
+    elif not moving:
+        retarget = ("Retarget: waiting for a performer with motion (Estimate Motion)", "LOCKED")
+    else:
+        retarget = ("Retarget: select your character's armature (Mixamo names are found by themselves)", "PLAY")
+    last = scene.get(LAST_EXPORT_PROP)
+    if last:
+        export = (f"Export: {last}", "CHECKMARK")
+    elif not moving:
+        export = ("Export: waiting for a performer with motion", "LOCKED")
+    else:
+        export = ("Export: not yet (FBX, glTF, USD or BVH, with presets for Unity, Unreal and Maya)", "PLAY")
+    return [retarget, export]
+
+
+def _draw_delivery(layout, scene: bpy.types.Scene, busy: bool) -> None:
+    (retarget, retarget_icon), (export, export_icon) = delivery_lines(scene)
+    for text, icon, operator in ((retarget, retarget_icon, "mee.retarget"), (export, export_icon, "mee.export_performer")):
+        row = layout.row(align=True)
+        row.enabled = not busy and icon != "LOCKED"
+        row.operator(operator, icon=icon)
+        layout.label(text=f"    {text.partition(': ')[2]}")
 
 
 def _labels(layout, lines: list[Line]) -> None:
@@ -133,6 +167,7 @@ class MEE_PT_take(MEESidebar, bpy.types.Panel):
         try:
             _labels(layout.box().column(align=True), summary_lines(folder))
             _draw_stages(layout.column(align=True), folder, busy=job is not None)
+            _draw_delivery(layout.column(align=True), context.scene, busy=job is not None)
             calibration = read_calibration(folder)
             if calibration is not None:
                 _draw_calibration(layout.box(), calibration)

@@ -25,6 +25,25 @@ def engine_python() -> str:
     return os.environ.get("MEE_TEST_ENGINE_PYTHON", sys.executable)
 
 
+@pytest.fixture(scope="session")
+def torch_wheels() -> Path:
+    """PyTorch's CPU wheels, as *Install PyTorch (CPU)* installs them, kept in the cache. On
+    this machine pip takes torch's CPU build from local disk (for Python 3.11 only, DESIGN.md
+    section 5) and the rest from the package index."""
+    import os
+    import subprocess
+    import sys
+
+    from mee_addon.torch_install import PINS
+
+    cache = Path(os.environ.get("MEE_CACHE", Path.home() / ".cache" / "mee-for-blender"))
+    folder = cache / "torch-wheels" / f"cp{sys.version_info[0]}{sys.version_info[1]}"
+    done = subprocess.run([sys.executable, "-m", "pip", "download", "--quiet", "--disable-pip-version-check", "--no-deps",
+                           "--only-binary=:all:", "--dest", str(folder), *PINS], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return folder
+
+
 @pytest.fixture()
 def operators_engine(engine_python, monkeypatch):
     """Operators that run stages in background Blender run them in the Engine Python where

@@ -1,6 +1,7 @@
 """The performer retargeted onto a user's rig: a Mixamo-named character built here, in an A pose,
 with its own rolls, proportions and an FBX import's turned and scaled object."""
 
+import importlib
 import json
 import math
 
@@ -102,8 +103,11 @@ def test_the_operator_retargets_onto_the_active_rig_and_names_a_rig_it_cannot_ma
     for obj in bpy.context.view_layer.objects:
         obj.select_set(obj in (performer, rig))
     bpy.context.view_layer.objects.active = rig
+    panel = importlib.import_module(f"{extension.__name__}.panels.take_panel")
+    assert panel.delivery_lines(bpy.context.scene)[0][1] == "PLAY"  # the performer moves: Retarget is next
     assert bpy.ops.mee.retarget() == {"FINISHED"}
     assert rig.animation_data.action.name == "Character_MEE"
+    assert panel.delivery_lines(bpy.context.scene)[0] == ("Retarget: done onto Character", "CHECKMARK")
     stranger = bpy.data.objects.new("Robot", bpy.data.armatures.new("Robot"))
     bpy.context.scene.collection.objects.link(stranger)
     bpy.context.view_layer.objects.active = stranger

@@ -108,3 +108,53 @@ def test_in_a_blender_without_the_capture_packages_the_stages_run_in_the_engine_
     assert json.loads((take / "import.json").read_text())["video"]["frames"] == short_take["summary"]["frames"]
     assert ["Estimate Motion: ready", "CHECKMARK"] in report["engine_python_check"]
     assert report["engine_command"] == [engine_python, "-m", "mee_addon"]
+
+
+@pytest.fixture(scope="module")
+def linux_zip(tmp_path_factory):
+    """The Linux zip as ``make extension`` builds it, with its bundled wheels."""
+    out = tmp_path_factory.mktemp("platform-build")
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "build_extension.py"), "--platforms", "linux-x64",
+                           "--output-dir", str(out)], capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    (zip_path,) = out.glob("*linux_x64.zip")
+    return zip_path
+
+
+def test_the_linux_zip_runs_the_capture_stages_on_its_own_wheels_and_installs_pytorch_on_demand(
+        linux_zip, short_take, tmp_path, engine_python, request):
+    """A Blender with numpy only: the zip's wheels give import, camera tracking and calibration,
+    in Blender and in its background jobs, with no Engine Python; estimation asks for PyTorch,
+    and after *Install PyTorch (CPU)* (from a folder of wheels, into the extension's own user
+    folder) it runs. PyTorch's CPU build lies on this machine's disk for Python 3.11 only, so
+    the Blender 5.2 leg (Python 3.13) checks everything up to the request."""
+    user, take = tmp_path / "blender_user", tmp_path / "take"
+    shutil.copytree(short_take["dir"], take)
+    names = set(zipfile.ZipFile(linux_zip).namelist())
+    for package in ("scipy", "pycolmap", "matplotlib", "contourpy"):
+        for python in ("cp311", "cp313"):
+            assert any(n.startswith(f"wheels/{package}-") and f"-{python}-" in n for n in names), (package, python)
+    assert not any("win_amd64" in n or "macosx" in n for n in names)
+    installs_torch = engine_python == sys.executable
+    argv = [str(linux_zip), str(take), *([str(request.getfixturevalue("torch_wheels"))] if installs_torch else [])]
+    env = {**os.environ, "BLENDER_USER_RESOURCES": str(user),
+           "PYTHONPATH": str(ROOT / "tests" / "blender_scripts" / "hide_project_packages")}
+    env.pop("MEE_ENGINE_PYTHON", None)
+    done = subprocess.run([sys.executable, str(ROOT / "tests" / "blender_scripts" / "bundled_blender.py"), *argv],
+                          capture_output=True, text=True, env=env, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    report = json.loads(next(ln for ln in done.stdout.splitlines() if ln.startswith("REPORT "))[len("REPORT "):])
+    bundled = str(user / "extensions" / ".local")
+    assert report["hidden_before"] == ["scipy", "cv2", "pycolmap", "matplotlib", "safetensors"]
+    assert report["enabled"]
+    for where in (report["blender_imports"], report["engine_imports"]):
+        assert set(where) == set(report["hidden_before"]) and all(path.startswith(bundled) for path in where.values()), where
+    assert report["engine_command"][0] == sys.executable
+    assert report["import_take"] is None and report["slam"] is None and report["calibrate"] is None
+    assert {"camera.npz", "calibration.json", "calibrated.npz"} <= set(report["outputs"])
+    assert "needs PyTorch" in report["estimate"] and "Install PyTorch (CPU)" in report["estimate"]
+    if installs_torch:
+        assert report["install_torch"] is None and report["torch_installed"] == "PyTorch 2.13.0+cpu"
+        torch_folder = user / "extensions" / ".user" / "user_default" / "mee_mocap" / "torch-cpu"
+        assert (torch_folder / "torch" / "__init__.py").exists() and not (torch_folder / "numpy").exists()
+        assert report["estimate_after_install"] is None and "motion_est.npz" in report["outputs"]

@@ -39,7 +39,7 @@ def _cli(*argv: str) -> subprocess.CompletedProcess:
 
 def _fake_engine(monkeypatch, jobs, script: str) -> None:
     """Jobs start ``python -c script`` instead of the engine, to stage what a child says and when."""
-    monkeypatch.setattr(jobs, "engine_command", lambda: ([sys.executable, "-c", script], dict(os.environ)))
+    monkeypatch.setattr(jobs, "engine_command", lambda own_python=False: ([sys.executable, "-c", script], dict(os.environ)))
 
 
 def test_the_cli_speaks_messages_to_a_parent_and_plain_json_to_scripts(take):

@@ -12,9 +12,11 @@ machine is slower. The checkpoint kept is the one with the best validation MPJPE
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -255,9 +257,11 @@ def train(
     train_set: MotionSet, val_sets: dict[str, MotionSet], out: str, cfg: ModelConfig | None = None,
     recipe: Recipe | None = None, minutes: float = 62.0, log: Callable[[str], None] = print,
 ) -> dict:
-    """Fit F_est; writes the checkpoint best on the first of ``val_sets`` to ``out`` and returns
-    the training summary. The first set is what a model is chosen by (unseen styles); every
-    set's figure is logged and kept in the history."""
+    """Fit F_est; writes the checkpoint best on the first of ``val_sets`` to ``out`` and the
+    final one beside it (``last_checkpoint_path``), and returns the training summary. The first
+    set is what a model is chosen by (unseen styles); every set's figure is logged and kept in
+    the history. The final weights are kept too because the best on unseen styles can come
+    early, while the seen styles go on improving."""
     cfg, recipe = cfg or ModelConfig(), recipe or Recipe()
     torch.manual_seed(recipe.seed)
     gen = torch.Generator().manual_seed(recipe.seed)
@@ -300,16 +304,23 @@ def train(
         optimiser_step(opt, model, total, lr)
         step += 1
         if step % 50 == 0:
-            log(f"step {step} {elapsed:.0f}s lr {lr:.2e} loss {float(total):.4f} mpjpe {100 * float(mpjpe.detach()):.2f}cm "
+            log(f"step {step} {elapsed:.0f}s lr {lr:.2e} loss {float(total.detach()):.4f} mpjpe {100 * float(mpjpe.detach()):.2f}cm "
                 + " ".join(f"{k} {v:.4f}" for k, v in parts.items()))
         if time.perf_counter() - last_val > recipe.validate_every_s and step < recipe.steps:
             last_val = time.perf_counter()
             check(step)
     check(step)
     result = summary(step)
+    save_checkpoint(last_checkpoint_path(out), model, result)
     log(f"done: {step} steps in {result['train_seconds']:.0f} s, best window MPJPE ({chooser}) {run['best']:.2f} cm "
         f"at step {run['best_step']}")
     return result
+
+
+def last_checkpoint_path(out: str | os.PathLike) -> Path:
+    """Where ``train`` writes its final weights: ``fest.safetensors`` -> ``fest-last.safetensors``."""
+    out = Path(out)
+    return out.with_name(f"{out.stem}-last{out.suffix}")
 
 
 def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Recipe.steps, dual: bool = True,

@@ -1,0 +1,38 @@
+"""The animator's path through the extension as Blender shows it: every operator in a menu
+(where F3 search finds it) with a tooltip, and the steps after the stages, Retarget and
+Export, with their states."""
+
+import importlib
+
+import bpy
+from conftest import DEMO_BVH
+
+
+def _module(extension, name):
+    return importlib.import_module(f"{extension.__name__}.{name}")
+
+
+def test_every_operator_an_animator_starts_is_in_a_menu_with_a_tooltip(extension):
+    menus = _module(extension, "panels.menus")
+    operators = _module(extension, "operators")
+    idnames = {cls.bl_idname for cls in operators.CLASSES}
+    assert set(menus.MOCAP_MENU) | set(menus.NOT_IN_MENUS) == idnames
+    for cls in operators.CLASSES:
+        group, name = cls.bl_idname.split(".")
+        description = getattr(getattr(bpy.ops, group), name).get_rna_type().description
+        assert len(description) > 20 and "INTERNAL" not in getattr(cls, "bl_options", set()), cls.bl_idname
+    for menu, draw in menus.HOOKS:
+        assert draw in getattr(bpy.types, menu)._dyn_ui_initialize(), menu
+    assert hasattr(bpy.types, "MEE_MT_mocap")
+
+
+def test_retarget_and_export_wait_for_motion_then_say_what_was_exported(extension, tmp_path):
+    panel = _module(extension, "panels.take_panel")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert [icon for _, icon in panel.delivery_lines(bpy.context.scene)] == ["LOCKED", "LOCKED"]
+    bpy.ops.mee.import_bvh(filepath=str(DEMO_BVH))
+    (retarget, _), (export, icon) = panel.delivery_lines(bpy.context.scene)
+    assert retarget.startswith("Retarget: select your character's armature") and icon == "PLAY"
+    assert bpy.ops.mee.export_performer(filepath=str(tmp_path / "walk.fbx"), file_format="fbx", preset="unity") == {"FINISHED"}
+    text, icon = panel.delivery_lines(bpy.context.scene)[1]
+    assert text.startswith("Export: walk.fbx (Unity, ") and icon == "CHECKMARK"
