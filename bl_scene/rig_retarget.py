@@ -13,11 +13,12 @@ import json
 
 import bpy
 import numpy as np
+from mathutils import Matrix
 
 from ..mee_addon import rotations as rot
 from ..mee_addon.motion import Motion
-from ..mee_addon.retarget_rig import BONE_MAPS, RigRest, detect_bone_map, retarget_to_rig
-from ..mee_addon.skeleton import Skeleton
+from ..mee_addon.retarget_rig import BONE_MAPS, CONTROLS, RigRest, detect_bone_map, mapped_poses, retarget_to_rig
+from ..mee_addon.skeleton import SMPL_JOINTS, SMPL_PARENTS, Skeleton
 from .action import write_curves
 from .armature_motion import armature_motion
 
@@ -72,16 +73,92 @@ def retarget_onto(source: bpy.types.Object, target: bpy.types.Object, preset: st
     bone_map = bone_map_for(target, preset)
     motion = _in_target_space(armature_motion(source), source, target)
     rig = rig_rest(target)
-    quats, location, _scale = retarget_to_rig(motion, rig, bone_map)
-    mapped = [rig.names.index(b) for b in bone_map.values()]
-    root = rig.names[rig.parents.index(-1)]
-    curves = []
-    for b in mapped:
-        name = rig.names[b]
-        target.pose.bones[name].rotation_mode = "QUATERNION"
-        wxyz = rot.quat_continuous(quats[:, b])[:, [3, 0, 1, 2]]
-        curves += [(f'pose.bones["{name}"].rotation_quaternion', k, name, wxyz[:, k]) for k in range(4)]
-    curves += [(f'pose.bones["{root}"].location', k, root, location[:, k]) for k in range(3)]
+    constrained = any(pb.constraints for pb in target.pose.bones)
+    curves = _through_constraints(target, motion, rig, bone_map) if constrained else _from_rest(target, motion, rig, bone_map)
     action = write_curves(target, f"{target.name}_MEE", curves, bpy.context.scene.frame_start)
     target[BONE_MAP_PROP] = json.dumps(bone_map)
     return action
+
+
+def _quaternion_curves(name: str, quats_xyzw: np.ndarray) -> list:
+    wxyz = rot.quat_continuous(quats_xyzw)[:, [3, 0, 1, 2]]
+    return [(f'pose.bones["{name}"].rotation_quaternion', k, name, wxyz[:, k]) for k in range(4)]
+
+
+def _from_rest(target: bpy.types.Object, motion: Motion, rig: RigRest, bone_map: dict[str, str]) -> list:
+    """The curves of a rig whose bones follow their parents alone, worked out from its rest pose."""
+    quats, location, _scale = retarget_to_rig(motion, rig, bone_map)
+    curves = []
+    for name in bone_map.values():
+        target.pose.bones[name].rotation_mode = "QUATERNION"
+        curves += _quaternion_curves(name, quats[:, rig.names.index(name)])
+    root = rig.names[rig.parents.index(-1)]
+    return curves + [(f'pose.bones["{root}"].location', k, root, location[:, k]) for k in range(3)]
+
+
+def _waves(target: bpy.types.Object, joint_of: dict[str, str]) -> list[list[str]]:
+    """The controls in the order Blender can pose them, as few evaluations as that allows:
+    each after every control it hangs from (``PoseBone.matrix`` needs its parent evaluated) and
+    after the controls of its joint's ancestors (a control rig links many of its controls
+    through constraints, not parents: Rigify's arm follows the shoulder so)."""
+    skeleton_ancestors = {}
+    for joint in set(joint_of.values()):
+        chain, p = set(), SMPL_PARENTS[SMPL_JOINTS.index(joint)]
+        while p >= 0:
+            chain.add(SMPL_JOINTS[p])
+            p = SMPL_PARENTS[p]
+        skeleton_ancestors[joint] = chain
+    hangs_from = {c: {b.name for b in target.data.bones[c].parent_recursive if b.name in joint_of} for c in joint_of}
+    # The rig's parents win where the two disagree: Rigify's lower spine hangs from the spine above it.
+    after = {c: hangs_from[c] | {o for o, j in joint_of.items() if j in skeleton_ancestors[joint_of[c]] and c not in hangs_from[o]}
+             for c in joint_of}
+    wave: dict[str, int] = {}
+
+    def wave_of(control: str) -> int:
+        if control not in wave:
+            wave[control] = 1 + max((wave_of(a) for a in after[control]), default=-1)
+        return wave[control]
+
+    for control in joint_of:
+        wave_of(control)
+    return [[c for c in joint_of if wave[c] == w] for w in range(max(wave.values()) + 1)]
+
+
+def _through_constraints(target: bpy.types.Object, motion: Motion, rig: RigRest, bone_map: dict[str, str]) -> list:
+    """The curves of a control rig (Rigify): its controls follow their parents through
+    constraints, so the rest pose cannot say where a parent ends up. Frame by frame, each wave
+    of controls is set to its bone's pose (``PoseBone.matrix`` allows for the parent as Blender
+    last evaluated it) and the rig evaluated before the next. IK/FK switches go to FK, keyed."""
+    poses = mapped_poses(motion, rig, bone_map)
+    if target.animation_data is not None:
+        target.animation_data.action = None  # an action would pose the rig at each evaluation
+    switches = [pb.name for pb in target.pose.bones if "IK_FK" in pb]
+    for name in switches:
+        target.pose.bones[name]["IK_FK"] = 1.0
+    for pb in target.pose.bones:
+        pb.location, pb.rotation_quaternion, pb.rotation_euler = (0, 0, 0), (1, 0, 0, 0), (0, 0, 0)
+    joint_of = {control: joint for joint, bone in bone_map.items() for control in CONTROLS.get(bone, (bone,))}
+    # A control's rest pose in its mapped bone's frame: the two move as one.
+    offset = {c: np.linalg.inv(rig.rest[rig.names.index(bone_map[j])]) @ rig.rest[rig.names.index(c)]
+              for c, j in joint_of.items()}
+    for control in joint_of:
+        target.pose.bones[control].rotation_mode = "QUATERNION"
+    waves = _waves(target, joint_of)
+    frames = motion.num_frames
+    quats = {c: np.empty((frames, 4)) for c in joint_of}
+    locations = {c: np.empty((frames, 3)) for c in joint_of}
+    for t in range(frames):
+        for wave in waves:
+            for control in wave:
+                target.pose.bones[control].matrix = Matrix((poses[joint_of[control]][t] @ offset[control]).tolist())
+            bpy.context.view_layer.update()
+        for control in joint_of:
+            pb = target.pose.bones[control]
+            w, x, y, z = pb.rotation_quaternion
+            quats[control][t], locations[control][t] = (x, y, z, w), pb.location
+    curves = []
+    for control in joint_of:
+        curves += _quaternion_curves(control, quats[control])
+        if np.abs(locations[control]).max() > 1e-6:
+            curves += [(f'pose.bones["{control}"].location', k, control, locations[control][:, k]) for k in range(3)]
+    return curves + [(f'pose.bones["{name}"]["IK_FK"]', 0, name, np.ones(frames)) for name in switches]

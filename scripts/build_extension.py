@@ -27,13 +27,13 @@ CACHE = Path(os.environ.get("MEE_CACHE", Path.home() / ".cache" / "mee-for-blend
 #: The Pythons Blender embeds: 3.11 in Blender 4.2-5.0, 3.13 from 5.1 on.
 PYTHONS = ("3.11", "3.13")
 #: Blender's platform name -> the wheel platform tags that install there. Blender 5 needs
-#: glibc 2.28 and macOS 11.2; pip widens a macOS tag to the older releases itself, not a
-#: manylinux one, so those are listed.
+#: glibc 2.28; pycolmap's arm64 wheel needs macOS 14, so the macOS zip does too. pip widens a
+#: macOS tag to the older releases itself, not a manylinux one, so those are listed.
 PLATFORMS = {
     "linux-x64": tuple(f"manylinux_2_{minor}_x86_64" for minor in range(28, 16, -1))
     + ("manylinux2014_x86_64", "manylinux2010_x86_64", "manylinux1_x86_64"),
     "windows-x64": ("win_amd64",),
-    "macos-arm64": ("macosx_12_0_arm64",),
+    "macos-arm64": ("macosx_14_0_arm64",),
 }
 #: What the staged copy leaves out besides the manifest's own exclusions: nothing a zip holds.
 _NOT_STAGED = shutil.ignore_patterns(".git", ".venv", "build", "dist", "out", "tests", "node_modules", "__pycache__",
