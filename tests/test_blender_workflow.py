@@ -5,6 +5,7 @@ Export, with their states."""
 import importlib
 
 import bpy
+import pytest
 from conftest import DEMO_BVH
 
 
@@ -36,3 +37,14 @@ def test_retarget_and_export_wait_for_motion_then_say_what_was_exported(extensio
     assert bpy.ops.mee.export_performer(filepath=str(tmp_path / "walk.fbx"), file_format="fbx", preset="unity") == {"FINISHED"}
     text, icon = panel.delivery_lines(bpy.context.scene)[1]
     assert text.startswith("Export: walk.fbx (Unity, ") and icon == "CHECKMARK"
+
+
+def test_install_pytorch_waits_for_online_access_unless_the_wheels_are_local(extension, monkeypatch, tmp_path):
+    """Blender's online access is off in the bpy module, as a new install's is until the user allows it."""
+    install = _module(extension, "operators.install_torch")
+    monkeypatch.delenv("MEE_TORCH_INDEX", raising=False)
+    assert not bpy.app.online_access and install.needs_online_access()
+    with pytest.raises(RuntimeError, match="Allow online access"):
+        bpy.ops.mee.install_torch()
+    monkeypatch.setenv("MEE_TORCH_INDEX", str(tmp_path))
+    assert not install.needs_online_access() and bpy.ops.mee.install_torch.poll()
