@@ -36,10 +36,14 @@ INDEX_VARIABLE = "MEE_TORCH_INDEX"
 _RAW_PROGRESS_PIP = (24, 1)
 
 
+def chosen_source(source: str | None = None) -> str:
+    """Where the wheels come from: ``source``, else ``MEE_TORCH_INDEX``, else PyTorch's CPU index."""
+    return source or os.environ.get(INDEX_VARIABLE) or CPU_INDEX
+
+
 def source_arguments(source: str | None = None) -> list[str]:
-    """pip's arguments for where the wheels come from: ``source``, else ``MEE_TORCH_INDEX``,
-    else PyTorch's CPU index (with PyPI for roma)."""
-    source = source or os.environ.get(INDEX_VARIABLE) or CPU_INDEX
+    """pip's arguments for ``chosen_source`` (an index also gets PyPI, for roma)."""
+    source = chosen_source(source)
     if source == "pip":
         return []
     if os.path.isdir(source):
@@ -58,7 +62,7 @@ def plan(source: str | None = None, python: str = sys.executable) -> dict:
     done = subprocess.run(_pip(python, "--dry-run", "--quiet", "--report", "-", *source_arguments(source)),
                           capture_output=True, text=True)
     if done.returncode != 0:
-        raise InputError(source or os.environ.get(INDEX_VARIABLE) or CPU_INDEX, "pip could not find PyTorch there: "
+        raise InputError(chosen_source(source), "pip could not find PyTorch there: "
                          + _last_lines(done.stderr), "Check the internet connection, or set MEE_TORCH_INDEX to a "
                          "folder of wheels or a mirror")
     packages = [{"name": item["metadata"]["name"], "version": item["metadata"]["version"],
@@ -95,13 +99,14 @@ def install(target: str | os.PathLike, source: str | None = None, python: str = 
     command = _pip(python, "--target", str(scratch), "--progress-bar", "raw" if raw else "off", *source_arguments(source))
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1)
     lines: list[str] = []
+    fetched = 0
     try:
         for line in process.stdout:
             lines.append(line)
-            _report(line, sum(1 for seen in lines if _FETCHED.match(seen)), progress)
+            fetched += bool(_FETCHED.match(line))
+            _report(line, fetched, progress)
         if process.wait() != 0:
-            raise InputError(source or os.environ.get(INDEX_VARIABLE) or CPU_INDEX,
-                             "pip could not install PyTorch: " + _last_lines("".join(lines)),
+            raise InputError(chosen_source(source), "pip could not install PyTorch: " + _last_lines("".join(lines)),
                              "Check the internet connection and the free disk space, then press Install again")
         progress(0.97, "putting it in place")
         _swap_in(scratch, target)
