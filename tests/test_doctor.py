@@ -60,7 +60,7 @@ def test_check_engine_asks_the_doctor_in_a_job_and_lists_what_can_run(check_engi
 
 def test_check_engine_says_so_when_the_engine_python_does_not_answer(check_engine, monkeypatch):
     jobs = check_engine.jobs
-    monkeypatch.setattr(jobs, "engine_command", lambda: ([sys.executable, "-c", "import time; time.sleep(30)"], {}))
+    monkeypatch.setattr(jobs, "engine_command", lambda own_python=False: ([sys.executable, "-c", "import time; time.sleep(30)"], {}))
     monkeypatch.setattr(check_engine, "CHECK_TIMEOUT_S", 0.5)
     with pytest.raises(RuntimeError, match="Check did not finish within 0.5 s"):
         bpy.ops.mee.check_engine()
