@@ -34,15 +34,7 @@ def check_lines() -> list[tuple[str, str]]:
 def _doctor_answer() -> dict:
     """What ``mee_addon doctor`` says in the engine's Python; RuntimeError with the reason
     when that Python cannot be started, does not answer in time, or fails."""
-    job = jobs.Job(["doctor"], "Check")
-    try:
-        job.wait(timeout_s=CHECK_TIMEOUT_S)
-    except TimeoutError as exc:
-        job.cancel()
-        raise RuntimeError(str(exc)) from None
-    if job.error:
-        raise RuntimeError(job.error)
-    return job.result
+    return jobs.answer(["doctor"], "Check", CHECK_TIMEOUT_S)
 
 
 class MEE_OT_check_engine(bpy.types.Operator):

@@ -40,18 +40,6 @@ def installed_text() -> str | None:
     return f"PyTorch {installed_version(found)}" if found else None
 
 
-def _plan() -> dict:
-    job = jobs.Job(["install-torch", "--plan"], "Finding PyTorch", own_python=True)
-    try:
-        job.wait(timeout_s=PLAN_TIMEOUT_S)
-    except TimeoutError as exc:
-        job.cancel()
-        raise RuntimeError(str(exc)) from None
-    if job.error:
-        raise RuntimeError(job.error)
-    return job.result
-
-
 class MEE_OT_install_torch(bpy.types.Operator):
     """Download PyTorch's CPU build into this extension's folder, for Estimate Motion and Optimise Motion; the size is shown before anything is downloaded"""
 
@@ -70,7 +58,7 @@ class MEE_OT_install_torch(bpy.types.Operator):
 
     def invoke(self, context, event):
         try:
-            plan = _plan()
+            plan = jobs.answer(["install-torch", "--plan"], "Finding PyTorch", PLAN_TIMEOUT_S, own_python=True)
         except RuntimeError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -80,10 +68,10 @@ class MEE_OT_install_torch(bpy.types.Operator):
     def execute(self, context):
         argv = ["install-torch", "--target", str(torch_location.folder())]
         if bpy.app.background:  # timers never fire: install to the end, then say how it went
-            job = jobs.Job(argv, self.bl_label, own_python=True)
-            job.wait()
-            if job.error:
-                self.report({"ERROR"}, job.error)
+            try:
+                jobs.answer(argv, self.bl_label, own_python=True)
+            except RuntimeError as exc:
+                self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
             torch_location.use_installed()
             self.report({"INFO"}, f"{installed_text()} installed in {torch_location.folder()}")

@@ -175,6 +175,20 @@ class Job:
             self._process.terminate()
 
 
+def answer(argv: list[str], label: str, timeout_s: float | None = None, own_python: bool = False) -> dict:
+    """A short engine command run to its end (a check, a plan, ``blender -b``): its result, or
+    RuntimeError with the reason when it cannot start, does not finish in time, or fails."""
+    job = Job(argv, label, own_python)
+    try:
+        job.wait(timeout_s=timeout_s)
+    except TimeoutError as exc:
+        job.cancel()
+        raise RuntimeError(str(exc)) from None
+    if job.error:
+        raise RuntimeError(job.error)
+    return job.result
+
+
 def run_stage_now(folder: Path, stage: str) -> str | None:
     """A stage run to its end, for ``blender -b``; its error message, or None if it succeeded.
 

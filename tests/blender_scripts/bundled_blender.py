@@ -15,6 +15,7 @@ import sys
 import bpy
 
 import addon_utils  # importing bpy first is what puts addon_utils on the path
+from operator_calls import attempt  # beside this script
 
 zip_path, take = sys.argv[1:3]
 torch_wheels = sys.argv[3] if len(sys.argv) > 3 else None
@@ -27,14 +28,6 @@ for name in CAPTURE_MODULES:
         __import__(name)
     except ModuleNotFoundError:
         report["hidden_before"].append(name)
-
-
-def attempt(operator, **kwargs) -> str | None:
-    try:
-        operator(**kwargs)
-    except RuntimeError as exc:
-        return str(exc)
-    return None
 
 
 bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)

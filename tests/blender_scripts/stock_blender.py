@@ -13,6 +13,7 @@ import sys
 import bpy
 
 import addon_utils  # importing bpy first is what puts addon_utils on the path
+from operator_calls import attempt  # beside this script
 
 zip_path, bvh_path, out_dir, take, engine = sys.argv[1:6]
 MODULE = "bl_ext.user_default.mee_mocap"
@@ -31,14 +32,6 @@ report["bvh_objects"] = len([o for o in bpy.data.objects if o.name.startswith("d
 package = sys.modules[MODULE]
 with contextlib.redirect_stdout(io.StringIO()):
     report["export_status"] = package._run_cli(["export", bvh_path, "--format", "glb", "--out", f"{out_dir}/stock.glb", "--json"])
-
-
-def attempt(operator, **kwargs) -> str | None:
-    try:
-        operator(**kwargs)
-    except RuntimeError as exc:
-        return str(exc)
-    return None
 
 
 prefs = bpy.context.preferences.addons[MODULE].preferences
