@@ -19,6 +19,10 @@ BLENDER_TESTS := tests/test_blender_scene.py tests/test_blender_export_presets.p
                  tests/test_blender_take.py tests/test_blender_take_scene.py tests/test_blender_keypoints.py tests/test_jobs.py \
                  tests/test_blender_retarget.py tests/test_blender_workflow.py
 export MEE_NODE_MODULES := $(NODE_DIR)/node_modules
+# Test processes side by side (pytest-xdist), a test file each: the synthetic takes render on
+# one core, so a second worker halves the run. Shared takes are rendered once (tests/conftest.py).
+TEST_WORKERS ?= 2
+PYTEST_WORKERS := -n $(TEST_WORKERS) --dist loadfile
 
 # Shared libraries the bpy module links even when headless (Debian package names).
 BPY_LIBS := libGL.so.1:libgl1 libX11.so.6:libx11-6 libXi.so.6:libxi6 libXrender.so.1:libxrender1 \
@@ -66,12 +70,12 @@ demo: setup
 	$(PY) -m mee_addon demo --out out
 
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(PYTEST_WORKERS)
 
 # The Blender-facing tests again in Blender 5.2 LTS; the capture stages that need torch run in
 # the project's own environment, as a user's Engine Python.
 test-blender-5.2: setup setup-blender-5.2
-	MEE_TEST_ENGINE_PYTHON=$(CURDIR)/$(PY) $(VENV_52)/bin/python -m pytest -q -p no:cacheprovider $(BLENDER_TESTS)
+	MEE_TEST_ENGINE_PYTHON=$(CURDIR)/$(PY) $(VENV_52)/bin/python -m pytest -q -p no:cacheprovider $(PYTEST_WORKERS) $(BLENDER_TESTS)
 
 bench: setup
 	$(PY) -m mee_addon bench --json

@@ -30,6 +30,16 @@ def stage_line(state: StageState) -> Line:
     return f"{STAGES[state.stage].label}: {state.reason}", STATE_ICONS[state.state]
 
 
+def stage_detail_lines(state: StageState) -> list[Line]:
+    """The lines under a stage's button: its state, what its last run found, and what it reads."""
+    lines = [(state.reason, "NONE")]
+    if state.result:
+        lines.append((state.result if state.state == "done" else f"last run: {state.result}", "INFO"))
+    if state.reads:
+        lines.append(("reads " + ", ".join(Path(name).name for name in state.reads), "FILE"))
+    return lines
+
+
 def summary_lines(folder: Path) -> list[Line]:
     """What the readers found: the video, each watch, and every warning they gave."""
     if not (folder / "import.json").exists():
@@ -124,7 +134,8 @@ def _draw_stages(layout, folder: Path, busy: bool) -> None:
         row.enabled = not busy and state.state != "waiting"
         op = row.operator("mee.run_stage", text=stage.label, icon=STATE_ICONS[state.state])
         op.stage = stage.name
-        layout.label(text=f"    {state.reason}")
+        for text, icon in stage_detail_lines(state):
+            layout.label(text=f"    {text}", icon=icon)
         if state.state == "done" and stage.name == "slam":
             _labels(layout, stabilisation_lines(folder))
         if state.state == "done" and stage.name == "optimise":

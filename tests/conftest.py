@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import pytest
@@ -38,8 +39,10 @@ def torch_wheels() -> Path:
 
     cache = Path(os.environ.get("MEE_CACHE", Path.home() / ".cache" / "mee-for-blender"))
     folder = cache / "torch-wheels" / f"cp{sys.version_info[0]}{sys.version_info[1]}"
-    done = subprocess.run([sys.executable, "-m", "pip", "download", "--quiet", "--disable-pip-version-check", "--no-deps",
-                           "--only-binary=:all:", "--dest", str(folder), *PINS], capture_output=True, text=True)
+    folder.mkdir(parents=True, exist_ok=True)
+    with _exclusive(folder.with_suffix(".lock")):  # one download at a time into the cache
+        done = subprocess.run([sys.executable, "-m", "pip", "download", "--quiet", "--disable-pip-version-check", "--no-deps",
+                               "--only-binary=:all:", "--dest", str(folder), *PINS], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     return folder
 
@@ -88,6 +91,44 @@ def _own_engine(engine_python: str) -> bool:
     return engine_python == sys.executable
 
 
+def _built_once(tmp_path_factory, name: str, build) -> tuple[Path, object]:
+    """A folder filled by ``build(folder)`` once per test run, and what ``build`` returned.
+
+    Under pytest-xdist every worker has a session of its own, so a session fixture would
+    render its take once per worker, minutes each. The first worker to need it builds it in
+    the run's shared temporary folder while the others wait on a lock, then all read it.
+    ``build`` returns something JSON can hold.
+    """
+    import json
+    import os
+    import shutil
+
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        folder = tmp_path_factory.mktemp(name)
+        return folder, build(folder)
+    shared = tmp_path_factory.getbasetemp().parent / name  # the run's folder, above each worker's
+    done = shared.with_suffix(".json")
+    with _exclusive(shared.with_suffix(".lock")):
+        if not done.exists():
+            shutil.rmtree(shared, ignore_errors=True)  # what a failed attempt left
+            shared.mkdir()
+            done.write_text(json.dumps({"result": build(shared)}))
+    return shared, json.loads(done.read_text())["result"]
+
+
+@contextlib.contextmanager
+def _exclusive(lock: Path):
+    """Held by one test process at a time (workers of one run, or runs side by side)."""
+    import fcntl
+
+    with open(lock, "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
 @pytest.fixture(scope="session")
 def short_take(tmp_path_factory, engine_python):
     """One synthetic take shared by the test modules: the protocol plus two seconds of walk."""
@@ -96,16 +137,17 @@ def short_take(tmp_path_factory, engine_python):
     from mee_addon.bvh import write_bvh
     from mee_addon.retarget import retarget
 
-    folder = tmp_path_factory.mktemp("synth")
-    clip = retarget(read_bvh(DEMO_BVH)).slice(0, int(CLIP_SECONDS * 30))
-    write_bvh(folder / "short.bvh", clip)
-    if _own_engine(engine_python):
+    def build(folder: Path) -> dict:
+        clip = retarget(read_bvh(DEMO_BVH)).slice(0, int(CLIP_SECONDS * 30))
+        write_bvh(folder / "short.bvh", clip)
+        if not _own_engine(engine_python):
+            return _in_engine(engine_python, "synth", "--bvh", str(folder / "short.bvh"), "--out", str(folder / "take"),
+                              "--seed", "3")
         from mee_addon.synth.session import synthesise
 
-        summary = synthesise(folder / "short.bvh", folder / "take", seed=3)
-    else:
-        summary = _in_engine(engine_python, "synth", "--bvh", str(folder / "short.bvh"), "--out", str(folder / "take"),
-                             "--seed", "3")
+        return synthesise(folder / "short.bvh", folder / "take", seed=3)
+
+    folder, summary = _built_once(tmp_path_factory, "synth", build)
     gt = dict(np.load(folder / "take" / "gt.npz"))
     return {"dir": folder / "take", "summary": summary, "gt": gt}
 
@@ -113,19 +155,23 @@ def short_take(tmp_path_factory, engine_python):
 @pytest.fixture(scope="session")
 def take_at_60(short_take, tmp_path_factory, engine_python):
     """The short take filmed at 60 fps, as GoPros often are, through every stage."""
-    take = tmp_path_factory.mktemp("fps60") / "take"
     bvh = str(short_take["dir"].parent / "short.bvh")
-    if not _own_engine(engine_python):
-        _in_engine(engine_python, "synth", "--bvh", bvh, "--out", str(take), "--seed", "3", "--fps", "60")
-        _in_engine(engine_python, "run", str(take))
-        return take
-    from mee_addon.stages import STAGES, run_stage
-    from mee_addon.synth.session import synthesise
 
-    synthesise(bvh, take, seed=3, fps=60.0)
-    for stage in STAGES:
-        run_stage(take, stage, lambda fraction, message: None)
-    return take
+    def build(folder: Path) -> None:
+        take = folder / "take"
+        if not _own_engine(engine_python):
+            _in_engine(engine_python, "synth", "--bvh", bvh, "--out", str(take), "--seed", "3", "--fps", "60")
+            _in_engine(engine_python, "run", str(take))
+            return
+        from mee_addon.stages import STAGES, run_stage
+        from mee_addon.synth.session import synthesise
+
+        synthesise(bvh, take, seed=3, fps=60.0)
+        for stage in STAGES:
+            run_stage(take, stage, lambda fraction, message: None)
+
+    folder, _ = _built_once(tmp_path_factory, "fps60", build)
+    return folder / "take"
 
 
 @pytest.fixture(scope="session")

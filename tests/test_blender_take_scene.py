@@ -187,7 +187,15 @@ def test_run_all_resumes_from_the_first_stage_that_is_out_of_date(extension, tak
     assert stages_to_run(take) == ["calibrate", "estimate", "keypoints", "optimise"]
     slam_finished = read_stage_record(take, "slam").finished
     assert bpy.ops.mee.run_all() == {"FINISHED"}
-    assert [s.state for s in stage_states(take)] == ["done"] * 6 and stages_to_run(take) == []
+    states = {s.stage: s for s in stage_states(take)}
+    assert [s.state for s in states.values()] == ["done"] * 6 and stages_to_run(take) == []
+    # Under each done step: its time, what it found, and what it read.
+    slam_lines = [text for text, _ in panel.stage_detail_lines(states["slam"])]
+    assert slam_lines[0].startswith("done in ") and slam_lines[2] == "reads take.json, head.mp4"
+    assert slam_lines[1].startswith("100% of frames tracked, lens from self-calibration (")
+    optimised = states["optimise"].result
+    assert optimised.startswith("wrists ") and " px from the keypoints, " in optimised, optimised
+    assert states["estimate"].result.endswith(" m tall") and states["keypoints"].result.startswith("a keypoint in ")
     assert read_stage_record(take, "slam").finished == slam_finished  # up to date, so not run again
     performer = next(o for o in bpy.data.objects if o.type == "ARMATURE")
     assert performer.animation_data.action is not None

@@ -26,7 +26,13 @@ def test_a_stage_is_out_of_date_once_a_file_it_read_changes(short_take, tmp_path
     assert states["import"] == "done" and states["slam"] == "not_run" and states["calibrate"] == "not_run"
     assert states["estimate"] == "waiting"
     assert stages_to_run(take) == ["slam", "calibrate", "estimate", "keypoints", "optimise"]
-    assert stage_state(take, "import").reason.startswith("done in ")
+    imported = stage_state(take, "import")
+    assert imported.reason.startswith("done in ")
+    # What it found, as the panel says it under the button, and the user's files it read.
+    assert imported.result == f"{short_take['summary']['duration_s']:.1f} s of video at 30.00 fps, left and right watches"
+    assert {"take.json", "head.mp4", "watch_left.csv", "watch_right.csv"} <= set(imported.reads)
+    assert stage_state(take, "slam").reads == ("take.json",) and stage_state(take, "slam").result == ""
+    assert stage_state(take, "calibrate").reads[:2] == ("take.json", "import.json")
     # The user's own file changes: the stage that read it is out of date, and Run All starts there.
     watch = next(take.glob("*left*.csv"))
     later = watch.stat().st_mtime + 10

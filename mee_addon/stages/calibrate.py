@@ -83,4 +83,5 @@ def run(run: StageRun) -> dict:
     for finding in findings:
         run.warn(finding.message)
     run.report(1.0, "calibrated")
-    return {"performance_start": start, "findings": [finding.message for finding in findings]}
+    return {"performance_start": start, "performance_start_s": round(start / fps, 3),
+            "findings": [finding.message for finding in findings]}
