@@ -10,6 +10,7 @@ onto it needs no choosing.
 from __future__ import annotations
 
 import json
+from collections.abc import Generator
 
 import bpy
 import numpy as np
@@ -50,7 +51,7 @@ def bone_map_for(target: bpy.types.Object, preset: str | None = None) -> dict[st
     found = detect_bone_map(names)
     if found is None:
         raise KeyError(f"'{target.name}' has none of the bone names of the presets ({', '.join(BONE_MAPS)}): "
-                       f"save a bone map on it as the custom property '{BONE_MAP_PROP}'")
+                       "name its bones with Edit Bone Map (the MEE tab, or Object > MEE Mocap)")
     return found[1]
 
 
@@ -70,11 +71,26 @@ def _in_target_space(motion: Motion, source: bpy.types.Object, target: bpy.types
 
 def retarget_onto(source: bpy.types.Object, target: bpy.types.Object, preset: str | None = None) -> bpy.types.Action:
     """Bake the source performer's motion into a new action on ``target``; returns the action."""
+    steps = retarget_steps(source, target, preset)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
+
+
+def retarget_steps(source: bpy.types.Object, target: bpy.types.Object, preset: str | None = None
+                   ) -> Generator[float, None, bpy.types.Action]:
+    """``retarget_onto`` a frame at a time, for an operator that keeps Blender responsive: yields
+    the fraction baked and returns the action. A control rig is posed frame by frame, seconds
+    for a long take; closing the steps early leaves the rig as it was."""
     bone_map = bone_map_for(target, preset)
     motion = _in_target_space(armature_motion(source), source, target)
     rig = rig_rest(target)
-    constrained = any(pb.constraints for pb in target.pose.bones)
-    curves = _through_constraints(target, motion, rig, bone_map) if constrained else _from_rest(target, motion, rig, bone_map)
+    if any(pb.constraints for pb in target.pose.bones):
+        curves = yield from _through_constraints(target, motion, rig, bone_map)
+    else:
+        curves = _from_rest(target, motion, rig, bone_map)
     action = write_curves(target, f"{target.name}_MEE", curves, bpy.context.scene.frame_start)
     target[BONE_MAP_PROP] = json.dumps(bone_map)
     return action
@@ -124,12 +140,15 @@ def _waves(target: bpy.types.Object, joint_of: dict[str, str]) -> list[list[str]
     return [[c for c in joint_of if wave[c] == w] for w in range(max(wave.values()) + 1)]
 
 
-def _through_constraints(target: bpy.types.Object, motion: Motion, rig: RigRest, bone_map: dict[str, str]) -> list:
+def _through_constraints(target: bpy.types.Object, motion: Motion, rig: RigRest, bone_map: dict[str, str]
+                         ) -> Generator[float, None, list]:
     """The curves of a control rig (Rigify): its controls follow their parents through
     constraints, so the rest pose cannot say where a parent ends up. Frame by frame, each wave
     of controls is set to its bone's pose (``PoseBone.matrix`` allows for the parent as Blender
-    last evaluated it) and the rig evaluated before the next. IK/FK switches go to FK, keyed."""
+    last evaluated it) and the rig evaluated before the next. IK/FK switches go to FK, keyed.
+    Yields the fraction of frames done; closed early, it puts the rig's pose and action back."""
     poses = mapped_poses(motion, rig, bone_map)
+    kept = _RigPose(target)
     if target.animation_data is not None:
         target.animation_data.action = None  # an action would pose the rig at each evaluation
     switches = [pb.name for pb in target.pose.bones if "IK_FK" in pb]
@@ -147,18 +166,43 @@ def _through_constraints(target: bpy.types.Object, motion: Motion, rig: RigRest,
     frames = motion.num_frames
     quats = {c: np.empty((frames, 4)) for c in joint_of}
     locations = {c: np.empty((frames, 3)) for c in joint_of}
-    for t in range(frames):
-        for wave in waves:
-            for control in wave:
-                target.pose.bones[control].matrix = Matrix((poses[joint_of[control]][t] @ offset[control]).tolist())
-            bpy.context.view_layer.update()
-        for control in joint_of:
-            pb = target.pose.bones[control]
-            w, x, y, z = pb.rotation_quaternion
-            quats[control][t], locations[control][t] = (x, y, z, w), pb.location
+    try:
+        for t in range(frames):
+            for wave in waves:
+                for control in wave:
+                    target.pose.bones[control].matrix = Matrix((poses[joint_of[control]][t] @ offset[control]).tolist())
+                bpy.context.view_layer.update()
+            for control in joint_of:
+                pb = target.pose.bones[control]
+                w, x, y, z = pb.rotation_quaternion
+                quats[control][t], locations[control][t] = (x, y, z, w), pb.location
+            yield (t + 1) / frames
+    except GeneratorExit:
+        kept.restore()
+        raise
     curves = []
     for control in joint_of:
         curves += _quaternion_curves(control, quats[control])
         if np.abs(locations[control]).max() > 1e-6:
             curves += [(f'pose.bones["{control}"].location', k, control, locations[control][:, k]) for k in range(3)]
     return curves + [(f'pose.bones["{name}"]["IK_FK"]', 0, name, np.ones(frames)) for name in switches]
+
+
+class _RigPose:
+    """A rig's action, pose and IK/FK switches as they were, to put back when a bake is cancelled."""
+
+    def __init__(self, target: bpy.types.Object) -> None:
+        self.target = target
+        self.action = target.animation_data.action if target.animation_data else None
+        self.bones = {pb.name: (pb.rotation_mode, pb.location.copy(), pb.rotation_quaternion.copy(), pb.rotation_euler.copy(),
+                                pb.get("IK_FK")) for pb in target.pose.bones}
+
+    def restore(self) -> None:
+        if self.target.animation_data is not None:
+            self.target.animation_data.action = self.action
+        for name, (mode, location, quaternion, euler, switch) in self.bones.items():
+            pb = self.target.pose.bones[name]
+            pb.rotation_mode, pb.location, pb.rotation_quaternion, pb.rotation_euler = mode, location, quaternion, euler
+            if switch is not None:
+                pb["IK_FK"] = switch
+        bpy.context.view_layer.update()

@@ -69,6 +69,33 @@ class RigRest:
     rest: np.ndarray  # (B, 4, 4)
 
 
+#: The joints a bone map must name: without them the travel, a limb or the spine would stand still.
+REQUIRED_JOINTS: tuple[str, ...] = ("pelvis", "spine1", *(f"{side}_{joint}" for side in ("left", "right") for joint in (
+    "hip", "knee", "ankle", "shoulder", "elbow", "wrist")))
+#: The joints as a bone map lists them for a person to fill in: down the body, then each limb.
+MAP_ORDER: tuple[str, ...] = ("pelvis", "spine1", "spine2", "spine3", "neck", "head", *(
+    f"{side}_{joint}" for side in ("left", "right") for joint in ("collar", "shoulder", "elbow", "wrist", "hand")), *(
+    f"{side}_{joint}" for side in ("left", "right") for joint in ("hip", "knee", "ankle", "foot")))
+
+
+def bone_map_problems(bone_map: dict[str, str], bone_names: list[str]) -> list[str]:
+    """What is wrong with a bone map a person wrote for a rig with ``bone_names``, a sentence
+    each; empty when Retarget can use it."""
+    problems = [f"no joint '{joint}'" for joint in bone_map if joint not in SMPL_JOINTS]
+    problems += [f"{joint_label(joint)}: the rig has no bone '{bone}'" for joint, bone in bone_map.items() if bone not in bone_names]
+    users: dict[str, list[str]] = {}
+    for joint, bone in bone_map.items():
+        users.setdefault(bone, []).append(joint_label(joint))
+    problems += [f"'{bone}' is given to {' and '.join(joints)}" for bone, joints in users.items() if len(joints) > 1]
+    missing = [joint_label(joint) for joint in REQUIRED_JOINTS if not bone_map.get(joint)]
+    return problems + ([f"name a bone for {', '.join(missing)}"] if missing else [])
+
+
+def joint_label(joint: str) -> str:
+    """A joint as the bone map's form names it ("Left Wrist")."""
+    return joint.replace("_", " ").title()
+
+
 def detect_bone_map(bone_names: list[str]) -> tuple[str, dict[str, str]] | None:
     """The preset whose bones the rig has (at least the hips, spine, arms and legs), if any."""
     for name, bone_map in BONE_MAPS.items():

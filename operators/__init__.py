@@ -2,6 +2,7 @@
 
 import bpy
 
+from .bone_map import MEE_OT_edit_bone_map
 from .calibration_overrides import MEE_OT_set_segment, MEE_OT_swap_watches
 from .check_engine import MEE_OT_check_engine
 from .compare_motion import MEE_OT_use_motion
@@ -15,7 +16,7 @@ from .run_stage import MEE_OT_run_all, MEE_OT_run_stage
 CLASSES = (
     MEE_OT_import_bvh, MEE_OT_export_performer, MEE_OT_import_take, MEE_OT_cancel_job, MEE_OT_run_stage,
     MEE_OT_set_segment, MEE_OT_swap_watches, MEE_OT_check_engine, MEE_OT_use_motion, MEE_OT_run_all,
-    MEE_OT_retarget, MEE_OT_install_torch, MEE_OT_cancel_torch_install,
+    MEE_OT_retarget, MEE_OT_edit_bone_map, MEE_OT_install_torch, MEE_OT_cancel_torch_install,
 )
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -12,7 +12,7 @@ from ..mee_addon.stages import STAGES
 
 #: The operators the submenu holds, in the panel's order.
 MOCAP_MENU = ("mee.import_take", "mee.run_all", "mee.run_stage", "mee.set_segment", "mee.swap_watches",
-              "mee.use_motion", "mee.retarget", "mee.export_performer", "mee.import_bvh", "mee.install_torch",
+              "mee.use_motion", "mee.retarget", "mee.edit_bone_map", "mee.export_performer", "mee.import_bvh", "mee.install_torch",
               "mee.check_engine")
 #: Operators left out of the menus, with why.
 NOT_IN_MENUS = {"mee.cancel_job": "beside a take's progress bar", "mee.cancel_torch_install": "beside the install's progress bar"}
@@ -36,6 +36,7 @@ class MEE_MT_mocap(bpy.types.Menu):
         layout.operator("mee.use_motion", text="Show Optimised Motion").which = "optimised"
         layout.separator()
         layout.operator("mee.retarget", icon="OUTLINER_OB_ARMATURE")
+        layout.operator("mee.edit_bone_map", icon="BONE_DATA")
         layout.operator("mee.export_performer", icon="EXPORT")
         layout.operator("mee.import_bvh")
         layout.separator()

@@ -112,6 +112,8 @@ def _draw_delivery(layout, scene: bpy.types.Scene, busy: bool) -> None:
         row = layout.row(align=True)
         row.enabled = not busy and icon != "LOCKED"
         row.operator(operator, icon=icon)
+        if operator == "mee.retarget":
+            row.operator("mee.edit_bone_map", text="", icon="BONE_DATA")
         layout.label(text=f"    {text.partition(': ')[2]}")
 
 

@@ -4,7 +4,9 @@
 
 Each (clip, seed) becomes two synthetic street takes that differ only in the camera: ``wide``
 with ``gopro`` effects (rolling shutter, motion blur, auto-exposure, sensor noise,
-compression), and ``pinhole`` without effects. Both go through every stage and ``eval``;
+compression), and ``pinhole`` without effects. Both carry the telemetry a GoPro since the
+HERO8 writes with HyperSmooth off (CORI, IORI at identity, GRAV), so calibration levels the
+street by gravity as it would a real take (``--stabilisation`` chooses another mode). Both go through every stage and ``eval``;
 one JSON line per take, then a Markdown table with the difference in MPJPE between the twins.
 The default clips are the two validation clips in ``tests/data/bandai`` (never seen in
 training); each take is kept in ``--out``, and a take already synthesised there is reused.
@@ -21,6 +23,7 @@ from pathlib import Path
 from mee_addon.evaluation import evaluate_take
 from mee_addon.evaluation.table import markdown_table
 from mee_addon.stages import STAGES, run_stage
+from mee_addon.synth import stabilise
 from mee_addon.synth.camera_effects import EFFECTS
 from mee_addon.synth.session import synthesise
 
@@ -31,14 +34,14 @@ COLUMNS = ("clip", "seed", "camera", "slam_registered_fraction", "slam_rot_err_d
            "head_pos_err_cm", "sync_err_ms", "mpjpe_cm", "mpjpe_minus_pinhole_cm", "slam_s")
 
 
-def one_take(clip: Path, seed: int, camera: str, out: Path) -> dict:
+def one_take(clip: Path, seed: int, camera: str, out: Path, stabilisation: str) -> dict:
     """Synthesise, run and score one take; a failed stage is reported, not raised."""
     lens, effects = CAMERAS[camera]
     take = out / f"{clip.stem}-s{seed}-{camera.replace('+', '-')}"
     row: dict = {"clip": clip.stem, "seed": seed, "camera": camera}
     try:
         if not (take / "gt.npz").exists():
-            synthesise(clip, take, seed=seed, scene="street", lens=lens, effects=EFFECTS[effects])
+            synthesise(clip, take, seed=seed, scene="street", lens=lens, effects=EFFECTS[effects], stabilisation=stabilisation)
         for name in STAGES:
             run_stage(take, name)
     except Exception as exc:  # noqa: BLE001 - the table says which take failed and why
@@ -55,11 +58,12 @@ def main() -> None:
     parser.add_argument("--clips", nargs="*", type=Path, default=list(DEFAULT_CLIPS))
     parser.add_argument("--seeds", nargs="*", type=int, default=[1])
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--stabilisation", choices=stabilise.MODES, default="hypersmooth-off")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     work = [(clip, seed, camera) for clip in args.clips for seed in args.seeds for camera in CAMERAS]
     with ProcessPoolExecutor(args.jobs) as pool:
-        rows = list(pool.map(one_take, *zip(*work, strict=True), [args.out] * len(work)))
+        rows = list(pool.map(one_take, *zip(*work, strict=True), [args.out] * len(work), [args.stabilisation] * len(work)))
     pinhole = {(r["clip"], r["seed"]): r.get("mpjpe_cm") for r in rows if r["camera"] == "pinhole"}
     for row in rows:
         twin = pinhole.get((row["clip"], row["seed"]))

@@ -34,6 +34,11 @@ def _mixamo_character(skeleton) -> bpy.types.Object:
     """A rig named as Mixamo names it, built from the engine's body scaled up, in an A pose,
     with random rolls and an end bone the map leaves out; its object turned and scaled as an
     FBX import from Mixamo is (90 degrees about X, 0.01)."""
+    return _character(skeleton, {joint: f"mixamorig:{bone}" for joint, bone in MIXAMO.items()}, "mixamorig:HeadTop_End")
+
+
+def _character(skeleton, bone_of: dict[str, str], end_bone: str) -> bpy.types.Object:
+    """The character of ``_mixamo_character`` with the bone names ``bone_of`` (joint -> bone)."""
     names = skeleton.names
     rest = _a_pose(skeleton.rest_positions() * SCALE, names)
     data = bpy.data.armatures.new("Character")
@@ -47,21 +52,21 @@ def _mixamo_character(skeleton) -> bpy.types.Object:
     rng = np.random.default_rng(4)
     bones = {}
     for j, joint in enumerate(names):
-        if joint not in MIXAMO:
+        if joint not in bone_of:
             continue
-        bone = data.edit_bones.new(f"mixamorig:{MIXAMO[joint]}")
-        kids = [c for c in skeleton.children(j) if names[c] in MIXAMO]
+        bone = data.edit_bones.new(bone_of[joint])
+        kids = [c for c in skeleton.children(j) if names[c] in bone_of]
         up = next((c for c in kids if not names[c].startswith(("left", "right"))), kids[0] if kids else None)
         bone.head = Vector(local[j])
         bone.tail = Vector(local[up]) if up is not None else Vector(local[j] + (local[j] - local[skeleton.parents[j]]) * 0.5)
         bone.roll = float(rng.uniform(-math.pi, math.pi))
         parent = skeleton.parents[j]
-        while parent >= 0 and names[parent] not in MIXAMO:
+        while parent >= 0 and names[parent] not in bone_of:
             parent = skeleton.parents[parent]
         if parent >= 0:
             bone.parent = bones[names[parent]]
         bones[joint] = bone
-    end = data.edit_bones.new("mixamorig:HeadTop_End")
+    end = data.edit_bones.new(end_bone)
     end.head, end.tail, end.parent = bones["head"].tail, bones["head"].tail + Vector((0, 10, 0)), bones["head"]
     bpy.ops.object.mode_set(mode="OBJECT")
     return rig
@@ -85,16 +90,23 @@ def _bone_heads(rig, frames, bones):
     return np.array(out)
 
 
+def _worst_joint_error(motion, rig, bone_of: dict[str, str]) -> tuple[float, dict]:
+    """The largest distance (m) over FRAMES between a mapped bone's head and its joint, scaled."""
+    joints = [j for j in motion.skeleton.names if j in bone_of]
+    got = _bone_heads(rig, FRAMES, [bone_of[j] for j in joints])
+    truth = motion.joint_positions()[[f - 1 for f in FRAMES]][:, [motion.skeleton.index(j) for j in joints]] * SCALE
+    error = np.linalg.norm(got - truth, axis=-1)
+    return float(error.max()), dict(zip(joints, error.max(0).round(3), strict=True))
+
+
 def test_mapped_joints_land_within_2cm_of_the_performers_scaled(blender, scene):
     motion, performer, rig = scene
     action = blender("rig_retarget").retarget_onto(performer, rig)
     assert rig.animation_data.action == action and action.name == "Character_MEE"
-    joints = [j for j in motion.skeleton.names if j in MIXAMO]
-    got = _bone_heads(rig, FRAMES, [f"mixamorig:{MIXAMO[j]}" for j in joints])
-    truth = motion.joint_positions()[[f - 1 for f in FRAMES]][:, [motion.skeleton.index(j) for j in joints]] * SCALE
-    error = np.linalg.norm(got - truth, axis=-1)
-    assert error.max() < 0.02, dict(zip(joints, error.max(0).round(3), strict=True))
-    assert np.linalg.norm(truth[-1, 0, :2] - truth[0, 0, :2]) > 0.5  # the hips travel, and the rig with them
+    worst, per_joint = _worst_joint_error(motion, rig, {joint: f"mixamorig:{bone}" for joint, bone in MIXAMO.items()})
+    assert worst < 0.02, per_joint
+    hips = motion.joint_positions()[[f - 1 for f in FRAMES], 0] * SCALE
+    assert np.linalg.norm(hips[-1, :2] - hips[0, :2]) > 0.5  # the hips travel, and the rig with them
     assert json.loads(rig["mee_bone_map"])["left_wrist"] == "mixamorig:LeftHand"  # kept for the next time
 
 
@@ -167,6 +179,19 @@ def test_a_rigify_rig_is_driven_through_its_fk_controls_and_its_deform_bones_fol
     for obj in bpy.context.view_layer.objects:
         obj.select_set(obj in (performer, rig))
     bpy.context.view_layer.objects.active = rig
+    # From the interface the bake runs a frame per step; cancelled part-way, the rig is as it was.
+    idle = bpy.data.actions.new("Idle")
+    rig.animation_data_create().action = idle
+    rig.pose.bones["hand_fk.L"].rotation_mode = "XYZ"
+    rig.pose.bones["hand_fk.L"].rotation_euler = (0.3, 0.0, 0.0)
+    switches = {pb.name: pb["IK_FK"] for pb in rig.pose.bones if "IK_FK" in pb}
+    steps = blender("rig_retarget").retarget_steps(performer, rig)
+    done = [next(steps) for _ in range(5)]
+    assert done == pytest.approx([(k + 1) / motion.num_frames for k in range(5)])
+    steps.close()
+    assert rig.animation_data.action == idle and f"{rig.name}_MEE" not in bpy.data.actions
+    assert rig.pose.bones["hand_fk.L"].rotation_mode == "XYZ" and rig.pose.bones["hand_fk.L"].rotation_euler[0] == pytest.approx(0.3)
+    assert {name: rig.pose.bones[name]["IK_FK"] for name in switches} == switches
     assert bpy.ops.mee.retarget() == {"FINISHED"}
     action = rig.animation_data.action
     layered = hasattr(action, "layers") and action.layers
@@ -185,3 +210,34 @@ def test_a_rigify_rig_is_driven_through_its_fk_controls_and_its_deform_bones_fol
     error = np.linalg.norm(got - truth, axis=-1)
     assert error.max() < 0.02, str(dict(zip(joints, error.max(0).round(3).tolist(), strict=True)))  # 3 mm measured
     assert json.loads(rig["mee_bone_map"])["left_wrist"] == "ORG-hand.L"
+
+
+#: A studio's own naming (3ds Max's Biped): no preset knows it, so the map is made in the form.
+BIPED = {"pelvis": "Bip01 Pelvis", "spine1": "Bip01 Spine", "spine2": "Bip01 Spine1", "spine3": "Bip01 Spine2",
+         "neck": "Bip01 Neck", "head": "Bip01 Head", **{
+             f"{side}_{joint}": f"Bip01 {side[0].upper()} {bone}" for side in ("left", "right") for joint, bone in (
+                 ("collar", "Clavicle"), ("shoulder", "UpperArm"), ("elbow", "Forearm"), ("wrist", "Hand"),
+                 ("hip", "Thigh"), ("knee", "Calf"), ("ankle", "Foot"), ("foot", "Toe0"))}}
+
+
+def test_a_rig_with_its_own_bone_names_is_mapped_in_the_form_then_retargeted(extension, blender, demo_clip):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    motion = retarget(demo_clip)
+    performer = blender("performer").add_performer(motion, name="Walker")
+    rig = _character(motion.skeleton, BIPED, "Bip01 HeadNub")
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(obj in (performer, rig))
+    bpy.context.view_layer.objects.active = rig
+    form = importlib.import_module(f"{extension.__name__}.operators.bone_map")
+    assert form.prefilled(rig) == {}  # the form opens empty: no preset has these names
+    with pytest.raises(RuntimeError, match="has none of the bone names of the presets .*Edit Bone Map"):
+        bpy.ops.mee.retarget()
+    wrong = {joint: bone for joint, bone in {**BIPED, "right_wrist": BIPED["left_wrist"]}.items() if joint != "left_knee"}
+    with pytest.raises(RuntimeError, match="'Bip01 L Hand' is given to Left Wrist and Right Wrist; name a bone for Left Knee"):
+        bpy.ops.mee.edit_bone_map(**wrong)
+    assert "mee_bone_map" not in rig  # nothing saved from a map that cannot work
+    assert bpy.ops.mee.edit_bone_map(**BIPED) == {"FINISHED"}
+    assert form.prefilled(rig) == BIPED  # kept on the rig: the form and Retarget start from it
+    assert bpy.ops.mee.retarget() == {"FINISHED"}
+    worst, per_joint = _worst_joint_error(motion, rig, BIPED)
+    assert worst < 0.02, per_joint
