@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from mee_addon import rotations as rot
+from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.tracking.accuracy import fit_sim3
-from mee_addon.tracking.demo_clip import render_demo_clip
 from mee_addon.tracking.solve import SolveOptions, solve_video
 from mee_addon.tracking.trajectory import LOST
 

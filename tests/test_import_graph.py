@@ -144,7 +144,7 @@ def test_the_graph_sees_relative_imports_at_module_and_function_level():
     assert "mee_addon.data" in _imported("mee_addon.bench")  # module level
     assert "mee_addon.tracking.benchmark" in _imported("mee_addon.bench")  # inside a function
     from_tracking = _imported("mee_addon.tracking.benchmark")
-    assert {"mee_addon.capture", "mee_addon.capture.video", "mee_addon.tracking.demo_clip"} <= from_tracking
+    assert {"mee_addon.capture", "mee_addon.capture.video", "mee_addon.synth.demo_clip"} <= from_tracking
     assert "mee_addon.tracking" not in from_tracking  # its own package is imported before it, not by it
 
 

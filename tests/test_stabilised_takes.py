@@ -28,11 +28,11 @@ from mee_addon.evaluation import evaluate_take
 from mee_addon.similarity import Similarity
 from mee_addon.stages import run_stage
 from mee_addon.synth import gpmf_writer, stabilise
+from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.synth.mp4_telemetry import add_telemetry
 from mee_addon.synth.render import render_video
 from mee_addon.synth.room import Room
 from mee_addon.synth.session import synthesise
-from mee_addon.tracking.demo_clip import render_demo_clip
 
 
 def _true_turn(R_wc: np.ndarray, R_wc_image: np.ndarray) -> np.ndarray:

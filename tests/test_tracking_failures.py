@@ -13,9 +13,9 @@ import pytest
 from mee_addon.errors import InputError
 from mee_addon.stages import run_stage
 from mee_addon.stages import slam as slam_stage
+from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.take import write_take
 from mee_addon.tracking.colmap_map import Cancelled, run_cancellable
-from mee_addon.tracking.demo_clip import render_demo_clip
 from mee_addon.tracking.lens_choice import parse_intrinsics
 
 

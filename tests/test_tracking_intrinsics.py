@@ -11,9 +11,9 @@ import numpy as np
 from mee_addon.lens import Lens
 from mee_addon.stages import run_stage
 from mee_addon.stages import slam as slam_stage
+from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.take import write_take
 from mee_addon.tracking.accuracy import slam_metrics
-from mee_addon.tracking.demo_clip import render_demo_clip
 
 
 def test_known_intrinsics_are_kept(tmp_path, monkeypatch):

@@ -13,8 +13,8 @@ from mee_addon.cli import main
 from mee_addon.errors import InputError
 from mee_addon.lens import Lens
 from mee_addon.lens_profiles import HERO6_WIDE
+from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.tracking import lens_choice
-from mee_addon.tracking.demo_clip import render_demo_clip
 from mee_addon.tracking.lens_choice import BoardScan, choose_lens, held_to_range, read_lens_file
 from mee_addon.tracking.solve import SolveOptions, solve_video
 

@@ -7,8 +7,8 @@ import pycolmap
 import pytest
 
 from mee_addon.lens import Lens
+from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
-from mee_addon.tracking.demo_clip import render_demo_clip
 from mee_addon.tracking.keyframes import select_keyframes
 from mee_addon.tracking.merge import merge_overlapping
 

@@ -9,9 +9,9 @@ import numpy as np
 
 from mee_addon.stages import run_stage
 from mee_addon.stages import slam as slam_stage
+from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.take import write_take
 from mee_addon.tracking.accuracy import slam_metrics
-from mee_addon.tracking.demo_clip import render_demo_clip
 from mee_addon.tracking.trajectory import LOST, SOLVED
 
 COVERED = range(45, 69)  # 0.8 s of black frames

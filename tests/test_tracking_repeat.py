@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mee_addon.tracking.demo_clip import render_demo_clip
+from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.tracking.solve import SolveOptions, solve_video
 
 

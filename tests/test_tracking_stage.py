@@ -16,9 +16,9 @@ import pytest
 from mee_addon.lens import Lens
 from mee_addon.stages import STAGES, run_stage
 from mee_addon.stages import slam as slam_stage
+from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.take import TakeSpec, write_take
 from mee_addon.tracking.accuracy import fit_sim3, slam_metrics
-from mee_addon.tracking.demo_clip import render_demo_clip
 from mee_addon.tracking.ply import read_ply
 from mee_addon.tracking.trajectory import LOST, SOLVED
 

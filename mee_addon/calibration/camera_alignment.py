@@ -29,6 +29,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from ..errors import InputError
 from ..rotations import kabsch, rotation_between
 from ..similarity import Similarity
+from ..tracking.main_segment import main_segment
 from .segment_ranges import Segment
 
 #: Camera frames SLAM solved or interpolated (status 2 and 1); 0 is lost.
@@ -81,11 +82,11 @@ def placement_model(track: CameraTrack, segments: list[Segment]) -> int:
     inside = np.zeros(len(track.time_s), dtype=bool)
     for segment in segments:
         inside |= segment.contains(track.time_s)
-    models = track.segment[inside & track.tracked]
-    if not len(models):
+    model = main_segment(track.segment[inside & track.tracked])
+    if model is None:
         raise InputError("camera.npz", "has no tracked frame during the camera placements",
                          "Run SLAM again, or set the placements with --segment mark_N=START:END")
-    return int(np.bincount(models - models.min()).argmax() + models.min())
+    return model
 
 
 #: GRAV levels the alignment only where it disagrees by less than this (degrees): more means

@@ -2,7 +2,7 @@
 
 The clip's path and its looped playback live here, beside the file, rather than in one of
 their users, so that the demo, the benchmarks and the demo clip's renderer all reach them
-without importing one another (``bench`` -> ``tracking.benchmark`` -> ``demo_clip`` used to
+without importing one another (``bench`` -> ``tracking.benchmark`` -> ``synth.demo_clip`` used to
 lead back to ``bench``).
 """
 

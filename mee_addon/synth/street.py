@@ -96,12 +96,16 @@ class Street(Scene):
 
 
 def _check_clear(boxes: list[Box], local: np.ndarray) -> None:
+    """The plan's own promise, checked: nothing below head height within OBSTACLE_GAP_M of the
+    path (``local``, in the street's axes). The plan widens sidewalk A to hold the whole path,
+    so no clip can break it (walks in circles up to 12 m across were tried); a failure is a
+    fault in the plan, not in the user's clip, hence no InputError."""
     for box in boxes:
         if box.lo[2] > 2.2:
             continue
         outside = np.maximum(np.maximum(box.lo[:2] - local, local - box.hi[:2]), 0.0)
         if np.linalg.norm(outside, axis=1).min() < OBSTACLE_GAP_M:
-            raise ValueError(f"the street's {box.name} stands in the performer's way")
+            raise RuntimeError(f"the street's {box.name} stands in the performer's way")
 
 
 class _Plan:

@@ -9,8 +9,8 @@ the per-frame results into the ``camera.npz`` arrays; ``solve`` runs the whole t
 ``ply`` writes the point cloud. ``lens_choice`` decides which lens all of it uses (given, the
 ChArUco board in view, the GoPro table, or self-calibration), and the lens is a model in the
 map and in PnP, never a resampling of the frames. ``accuracy`` scores a trajectory against
-ground truth (the ``eval`` keys ``slam_*``), ``demo_clip`` renders a short clip with known
-poses for the tests, ``walk_clip`` a forward walk down a street through any lens
+ground truth (the ``eval`` keys ``slam_*``; ``synth.demo_clip`` renders a short clip with
+known poses for the tests), ``walk_clip`` a forward walk down a street through any lens
 (``plane_render``), and ``benchmark`` (``bench --only slam``) compares with a plain pycolmap run.
 
 Poses are in the map's own coordinates and scale; the calibration stage aligns them to the

@@ -18,8 +18,8 @@ import numpy as np
 import pycolmap
 
 from ..capture.video import iter_frames
+from ..synth.demo_clip import render_demo_clip
 from .accuracy import slam_metrics
-from .demo_clip import render_demo_clip
 from .solve import SolveOptions, solve_video
 
 CLIP_S = 5.0

@@ -13,12 +13,12 @@ import numpy as np
 
 from ..data import looped_demo_motion
 from ..motion import resample_motion
-from ..synth import protocol as proto
-from ..synth import stabilise
-from ..synth.head_camera import camera_path
-from ..synth.render import intrinsics, render_video
-from ..synth.rig import HFOV_DEG, IMAGE_SIZE
-from ..synth.session import fit_in_room
+from . import protocol as proto
+from . import stabilise
+from .head_camera import camera_path
+from .render import intrinsics, render_video
+from .rig import HFOV_DEG, IMAGE_SIZE
+from .session import fit_in_room
 
 
 @dataclass(frozen=True)
