@@ -11,7 +11,7 @@ import bpy
 from ..mee_addon.stages import STAGES
 
 #: The operators the submenu holds, in the panel's order.
-MOCAP_MENU = ("mee.import_take", "mee.run_all", "mee.run_stage", "mee.set_segment", "mee.swap_watches",
+MOCAP_MENU = ("mee.import_take", "mee.take_settings", "mee.run_all", "mee.run_stage", "mee.set_segment", "mee.swap_watches",
               "mee.use_motion", "mee.retarget", "mee.edit_bone_map", "mee.export_performer", "mee.import_bvh", "mee.install_torch",
               "mee.check_engine")
 #: Operators left out of the menus, with why.
@@ -25,6 +25,7 @@ class MEE_MT_mocap(bpy.types.Menu):
     def draw(self, context):
         layout = self.layout
         layout.operator("mee.import_take", icon="IMPORT")
+        layout.operator("mee.take_settings", icon="PREFERENCES")
         layout.operator("mee.run_all", icon="PLAY")
         for stage in STAGES.values():
             if stage.name != "import":  # Import Take is its button

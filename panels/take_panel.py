@@ -168,7 +168,9 @@ class MEE_PT_take(MEESidebar, bpy.types.Panel):
         if not take:
             return
         folder = Path(take)
-        layout.label(text=folder.name, icon="FILE_FOLDER")
+        row = layout.row()
+        row.label(text=folder.name, icon="FILE_FOLDER")
+        row.operator("mee.take_settings", text="", icon="PREFERENCES")
         job = job_state.running(take)
         if job is not None:
             row = layout.row()

@@ -48,3 +48,33 @@ def test_install_pytorch_waits_for_online_access_unless_the_wheels_are_local(ext
         bpy.ops.mee.install_torch()
     monkeypatch.setenv("MEE_TORCH_INDEX", str(tmp_path))
     assert not install.needs_online_access() and bpy.ops.mee.install_torch.poll()
+
+
+def test_take_settings_go_into_take_json_and_the_stages_that_read_it_are_out_of_date(extension, short_take, operators_engine,
+                                                                                      tmp_path):
+    import json
+    import shutil
+
+    from mee_addon.stages.status import stage_state
+    from mee_addon.take import read_take_spec
+
+    take = tmp_path / "take"
+    shutil.copytree(short_take["dir"], take)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    assert bpy.ops.mee.import_take(directory=str(take)) == {"FINISHED"}  # the import stage runs
+    assert stage_state(take, "import").state == "done"
+    lens = tmp_path / "lens.json"
+    lens.write_text(json.dumps({"model": "fisheye", "fx": 290, "fy": 290, "cx": 320, "cy": 180, "dist": [0.05, 0.07, -0.11, 0.05]}))
+    assert bpy.ops.mee.take_settings(board_height_m=0.72, lens_file=str(lens)) == {"FINISHED"}
+    spec = read_take_spec(take)
+    assert spec.board.height_m == 0.72 and spec.camera_intrinsics["model"] == "fisheye"
+    assert spec.hand_detector == "skin_colour"  # not passed, so left as the take had it
+    assert stage_state(take, "import").state == "out_of_date"
+    before = (take / "take.json").read_text()
+    broken = tmp_path / "broken.json"
+    broken.write_text("{")
+    with pytest.raises(RuntimeError, match=r"take.json was left as it was: .*broken\.json.* is not a readable JSON lens"):
+        bpy.ops.mee.take_settings(lens_file=str(broken))
+    assert (take / "take.json").read_text() == before
+    assert bpy.ops.mee.take_settings(lens_source="find") == {"FINISHED"}
+    assert read_take_spec(take).camera_intrinsics is None and read_take_spec(take).board.height_m == 0.72
