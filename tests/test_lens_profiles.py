@@ -92,3 +92,26 @@ def test_a_wide_profile_is_the_same_lens_at_every_resolution_and_aspect():
     assert small.hfov_deg() == pytest.approx(large.hfov_deg()) and small.fx == pytest.approx(435.45)
     four_three = HERO9_WIDE.lens(1920, 1440)  # 4:3 Wide uses the same sensor width: taller, same horizontal view
     assert four_three.hfov_deg() == pytest.approx(small.hfov_deg()) and four_three.cy == 720.0
+
+
+def test_a_synthetic_wide_camera_names_its_model_and_is_one_unit_of_it(tmp_path):
+    """Synthetic Wide takes are filmed as a real GoPro is: the file names a HERO10 Black, which
+    the table serves with the HERO9's calibration, while the camera's own lens is a unit of
+    the model, a little off that calibration."""
+    from mee_addon.synth import stabilise
+    from mee_addon.synth.lenses import GOPRO_MODEL, PINHOLE, WIDE, unit_lens
+
+    units = [unit_lens("wide", seed) for seed in range(40)]
+    focal = np.array([unit.fx / WIDE.fx for unit in units])
+    assert 0.005 < focal.std() < 0.015 and np.abs(focal - 1.0).max() <= 0.02 + 1e-9
+    assert 0.5 < np.std([unit.hfov_deg() for unit in units]) < 3.0  # degrees either side of the model's 118.7
+    assert unit_lens("wide", 7) == unit_lens("wide", 7) and unit_lens("pinhole", 7) == PINHOLE
+    video = tmp_path / "head.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 30.0, (64, 36))
+    for _ in range(30):
+        writer.write(np.zeros((36, 64, 3), np.uint8))
+    writer.release()
+    still = np.broadcast_to(np.eye(3), (30, 3, 3)).copy()
+    stabilise.write_telemetry(video, "hypersmooth-off", still, still.copy(), 30.0, device=GOPRO_MODEL)
+    match = profile_for(read_device(video), 640, 360)
+    assert match.camera == GOPRO_MODEL and match.lens == HERO9_WIDE.lens(640, 360) != units[7].scaled(640, 360)

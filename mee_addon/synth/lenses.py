@@ -3,9 +3,12 @@
 Real GoPro footage broke camera tracking that had only ever seen pinhole pictures, so the
 synthetic takes film through the lenses a GoPro films through, at the synthetic video's size:
 
-- ``wide``: the camera's default lens, a fisheye about 118 degrees across at 16:9. The
-  figures are the HERO9 Black Wide calibration that ``mee_addon.lens_profiles`` uses for real
-  footage, so a synthetic take and a real one are tracked through the same lens.
+- ``wide``: the camera's default lens, a fisheye about 118 degrees across at 16:9: the HERO9
+  Black Wide calibration that ``mee_addon.lens_profiles`` uses for real footage, as one unit
+  of the model differs from another (``unit_lens``). A take filmed through it names itself a
+  HERO10 Black (``GOPRO_MODEL``), as a real one would, so tracking takes the lens from the
+  table as it does for real footage, and meets the same gap: the table's figures are a HERO9's
+  calibration, not this camera's.
 - ``linear``: GoPro's distortion-corrected lens, about 87 degrees across (GoPro states 85 to
   92 degrees for Linear at 16:9 across its models); the correction leaves a mild barrel,
   modelled as a small ``k1``. ``lens_profiles`` treats real Linear footage as a pinhole, which
@@ -15,7 +18,10 @@ synthetic takes film through the lenses a GoPro films through, at the synthetic 
 
 from __future__ import annotations
 
+import dataclasses
 import math
+
+import numpy as np
 
 from ..lens import Lens
 from ..lens_profiles import HERO9_WIDE
@@ -33,3 +39,25 @@ LINEAR = Lens("opencv", *IMAGE_SIZE, _LINEAR_F, _LINEAR_F, IMAGE_SIZE[0] / 2, IM
 PINHOLE = Lens.pinhole_from_fov(*IMAGE_SIZE, HFOV_DEG)
 
 LENSES = {"wide": WIDE, "linear": LINEAR, "pinhole": PINHOLE}
+#: The GoPro a take filmed through the Wide lens names in its GPMF (``DVNM``), where it writes
+#: the settings a HERO8 and later do: one the lens table serves with the HERO9's calibration.
+GOPRO_MODEL = "HERO10 Black"
+#: How far one camera's lens is from its model's published calibration. The table's HERO6 and
+#: HERO9 calibrations, two models of one lens family, differ by 0.8 % in focal length and
+#: 8-20 % in each distortion coefficient while agreeing on the field of view within a degree;
+#: a unit is drawn with a 1 % focal and a 5 % per-coefficient spread, which moves its field
+#: of view by a degree or two.
+UNIT_FOCAL_SD = 0.01
+UNIT_DIST_SD = 0.05
+
+
+def unit_lens(name: str, seed: int) -> Lens:
+    """The lens ``name`` as the camera of take ``seed`` has it: the Wide lens varied as units
+    of a model vary, the others exact (no table serves them)."""
+    lens = LENSES[name]
+    if name != "wide":
+        return lens
+    rng = np.random.default_rng([seed, 7])
+    scale = 1.0 + float(np.clip(rng.normal(0.0, UNIT_FOCAL_SD), -2 * UNIT_FOCAL_SD, 2 * UNIT_FOCAL_SD))
+    dist = tuple(float(k * (1.0 + np.clip(rng.normal(0.0, UNIT_DIST_SD), -2 * UNIT_DIST_SD, 2 * UNIT_DIST_SD))) for k in lens.dist)
+    return dataclasses.replace(lens.with_focal_scale(scale), dist=dist)

@@ -32,7 +32,7 @@ from . import performer, props, stabilise
 from . import protocol as proto
 from .camera_effects import NONE, CameraEffects
 from .head_camera import camera_path, mark_poses
-from .lenses import LENSES
+from .lenses import GOPRO_MODEL, LENSES, unit_lens
 from .render import render_video
 from .room import ROOM_SIZE_M, Room
 from .scene import Scene
@@ -129,7 +129,7 @@ def synthesise(bvh: str | os.PathLike, out: str | os.PathLike, seed: int = 0, re
     stabilise.check_mode(stabilisation)
     _check_choice("scene", scene, SCENES)
     _check_choice("lens", lens, LENSES)
-    camera_lens = LENSES[lens]
+    camera_lens = unit_lens(lens, seed)
     rng = np.random.default_rng(seed)
     clip = resample_motion(retarget(read_bvh(bvh)), fps)
     session = proto.build_session(clip, rng)
@@ -163,7 +163,7 @@ def synthesise(bvh: str | os.PathLike, out: str | os.PathLike, seed: int = 0, re
             progress=lambda f, m: report(0.02 + 0.96 * f, m), effects=effects,
         )
         stabilise.write_telemetry(work / "head.mp4", stabilisation, camera.R_wc, image.image_from_body, motion.fps,
-                                  p_wc=camera.p_wc, seed=seed)
+                                  p_wc=camera.p_wc, seed=seed, device=GOPRO_MODEL if lens == "wide" else stabilise.DEVICE)
         _write_ground_truth(work / "gt.npz", session, pos, rots, camera, camera_lens, truths, scene, seed, world, image)
         write_take(work, TakeSpec(
             watch_left="watch_left.csv", watch_right="watch_right.csv", video="head.mp4", camera_start_wall_time=wall_start,

@@ -41,6 +41,8 @@ SMOOTHING_S = 0.35
 #: The most the image may turn against the body before the crop runs out (degrees).
 MAX_TURN_DEG = 20.0
 #: The settings a GoPro writes in moov/udta/GPMF, stabilising or not.
+#: What a camera that does not say its model calls itself (a HERO5 writes just this).
+DEVICE = "Camera"
 SETTINGS = {"EISA": "HS High"}
 SETTINGS_OFF = {"EISA": "N"}
 #: Signs by which GRAV's stored axes (GoPro's X, Y, Z) differ from the gravity vector (down):
@@ -102,10 +104,13 @@ def telemetry(R_wc_body: np.ndarray, image_from_body: np.ndarray, grav_conventio
 
 
 def write_telemetry(video: str | os.PathLike, mode: str, R_wc_body: np.ndarray, image_from_body: np.ndarray,
-                    fps: float, *, p_wc: np.ndarray | None = None, grav_convention: str = "down", seed: int = 0) -> None:
+                    fps: float, *, p_wc: np.ndarray | None = None, grav_convention: str = "down", seed: int = 0,
+                    device: str = DEVICE) -> None:
     """What a GoPro adds to its file in ``mode``: ACCL and GYRO always (``p_wc``, the camera
     centres, gives ACCL the camera's acceleration besides gravity; ``seed`` the sensors'
-    bias and noise), settings, and IORI/CORI/GRAV (in ``grav_convention``) where it records them."""
+    bias and noise), settings, and IORI/CORI/GRAV (in ``grav_convention``) where it records them.
+    ``device`` is the name it gives itself; in ``off`` mode, which films as a HERO5 does, it
+    is always a HERO5's ``Camera``."""
     check_mode(mode)
     frames = len(R_wc_body)
     frame_counts = even_counts(frames, max(int(round(fps)), 1))  # GoPro writes a payload about every second
@@ -115,5 +120,6 @@ def write_telemetry(video: str | os.PathLike, mode: str, R_wc_body: np.ndarray, 
     if mode in _WITH_ORIENTATION:
         orientation = telemetry(R_wc_body, image_from_body, grav_convention)
         streams, counts = streams + orientation, counts + [frame_counts] * len(orientation)
-    settings = None if mode == "off" else settings_payload(SETTINGS if mode in _STABILISING else SETTINGS_OFF)
-    add_telemetry(video, payloads(streams, counts), durations_ms, settings)
+    name = DEVICE if mode == "off" else device
+    settings = None if mode == "off" else settings_payload(SETTINGS if mode in _STABILISING else SETTINGS_OFF, name)
+    add_telemetry(video, payloads(streams, counts, name), durations_ms, settings)
