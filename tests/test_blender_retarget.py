@@ -117,7 +117,7 @@ def test_the_operator_retargets_onto_the_active_rig_and_names_a_rig_it_cannot_ma
     bpy.context.view_layer.objects.active = rig
     panel = importlib.import_module(f"{extension.__name__}.panels.take_panel")
     assert panel.delivery_lines(bpy.context.scene)[0][1] == "PLAY"  # the performer moves: Retarget is next
-    assert bpy.ops.mee.retarget() == {"FINISHED"}
+    assert bpy.ops.mee.retarget("INVOKE_DEFAULT") == {"FINISHED"}  # as a click does; no window here, so at once
     assert rig.animation_data.action.name == "Character_MEE"
     assert panel.delivery_lines(bpy.context.scene)[0] == ("Retarget: done onto Character", "CHECKMARK")
     stranger = bpy.data.objects.new("Robot", bpy.data.armatures.new("Robot"))
