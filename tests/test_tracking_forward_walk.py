@@ -17,7 +17,7 @@ import pytest
 from mee_addon.lens import Lens
 from mee_addon.lens_profiles import HERO9_WIDE
 from mee_addon.tracking.accuracy import orientation_errors, slam_metrics
-from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
+from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map, lens_of
 from mee_addon.tracking.keyframes import select_keyframes
 from mee_addon.tracking.solve import SolveOptions, solve_video
 from mee_addon.tracking.walk_clip import render_walk_clip
@@ -69,3 +69,21 @@ def test_a_self_calibrated_lens_still_tracks_every_frame(walk):
     assert summary["registered_fraction"] >= 0.95
     metrics = slam_metrics(camera, truth.R_wc, truth.p_wc, performance_start=0)
     assert metrics["slam_perf_orient_err_deg"] < 0.5
+
+
+def test_a_table_lens_mapped_with_its_focal_refined_finds_the_cameras_own(tmp_path):
+    """The GoPro table holds a model's calibration, and one camera is a percent or two off it:
+    when the table's lens held fixed breaks a map, tracking maps again with the focal length
+    refined (``solve._unit_refined``). On a walk filmed by a unit 2 % longer in focal length,
+    the refined focal lengths land within 1.5 % of the unit's, the distortion stays the table's."""
+    unit = LENS.with_focal_scale(1.02)
+    render_walk_clip(tmp_path / "walk.mp4", unit, SECONDS, FPS)
+    (tmp_path / "images").mkdir()
+    keys = select_keyframes(tmp_path / "walk.mp4", (640, 360), tmp_path / "images", int(SECONDS * FPS), FPS)
+    models, _ = build_map(tmp_path / "images", keys.names, MapCamera(LENS, refine_focal=True), tmp_path, MapOptions(threads=2))
+    found = lens_of(next(iter(models[0].cameras.values())))
+    assert models[0].num_reg_images() == len(keys.names)
+    # COLMAP refines the fisheye's two focal lengths apart: 0.4 % and 1.2 % off the unit's measured.
+    assert abs(found.fx / unit.fx - 1.0) < 0.015 and abs(found.fy / unit.fy - 1.0) < 0.015, (found.fx, found.fy, unit.fx)
+    assert abs(found.fx / LENS.fx - 1.0) > 0.01  # it did move off the table, towards the unit
+    assert found.model == "fisheye" and found.dist == LENS.dist and (found.cx, found.cy) == (LENS.cx, LENS.cy)

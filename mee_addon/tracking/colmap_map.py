@@ -52,6 +52,8 @@ class MapCamera:
 
     lens: Lens
     refine: bool = False
+    #: The lens's own model with only its focal length refined (a GoPro table lens).
+    refine_focal: bool = False
 
     def colmap(self) -> tuple[str, list[float]]:
         if not self.refine:
@@ -198,7 +200,7 @@ def _incremental(database: Path, image_dir: Path, names: list[str], camera: MapC
     mapping.ba_global_frames_ratio = options.global_ba_ratio
     mapping.ba_global_points_ratio = options.global_ba_ratio
     mapping.min_model_size = 3
-    mapping.ba_refine_focal_length = camera.refine
+    mapping.ba_refine_focal_length = camera.refine or camera.refine_focal
     mapping.ba_refine_extra_params = camera.refine
     mapping.ba_refine_principal_point = False
     mapping.random_seed = SEED

@@ -61,6 +61,9 @@ MIN_FRAMES = 15
 MIN_MAP_COVERAGE = 0.8
 #: Frames a second placed by PnP; above it the frames between are interpolated (60 fps: every other).
 REGISTER_FPS = 30.0
+#: How far (a fraction) refining a GoPro table lens may move its focal length: cameras of a
+#: model differ by a percent or two; more means the map bent the lens to fit something else.
+MAX_UNIT_FOCAL = 0.05
 #: Below this fraction of frames with a pose the result is not a trajectory.
 MIN_REGISTERED = 0.2
 _TEXTURE_FIX = ("Film a scene with visible detail (not bare walls) in good light, keep the lens uncovered, "
@@ -200,6 +203,26 @@ def _mapped(video: str | os.PathLike, size: tuple[int, int], info: VideoInfo, in
     return keys, models, attempt, choice
 
 
+def _unit_refined(keys: Keyframes, work: Path, models: list[pycolmap.Reconstruction], choice: LensChoice,
+                  size: tuple[int, int], options: MapOptions, seconds: dict[str, float], report: Report,
+                  token: pycolmap.CancellationToken | None) -> tuple[list[pycolmap.Reconstruction], LensChoice]:
+    """A GoPro table lens whose map broke, mapped again with its focal length refined.
+
+    The table holds a model's published calibration, and one camera differs from it by a
+    percent or two in focal length: on a synthetic street walk filmed through a unit 2 % off
+    the table, the table's lens held fixed mapped 72 % of the frames in three pieces, the
+    unit's own lens all of them. Refining from the start, though, lets forward walking bend
+    the focal length anywhere (a real HERO5 walk: +600 %), so it is only the fallback, kept
+    when it maps more keyframes and moves the focal length by no more than MAX_UNIT_FOCAL."""
+    table = choice.lens.scaled(*size)
+    refined = _remap(keys, work, MapCamera(table, refine_focal=True), options, seconds, report, token)
+    moved = lens_of(next(iter(refined[0].cameras.values()))).fx / table.fx - 1.0 if refined else None
+    kept = moved is not None and abs(moved) <= MAX_UNIT_FOCAL and _coverage(refined, keys) > _coverage(models, keys)
+    record = {"keyframes": refined[0].num_reg_images() if refined else 0,
+              "focal_moved": None if moved is None else round(moved, 4), "kept": kept}
+    return (refined if kept else models), LensChoice(choice.lens, choice.source, {**choice.details, "focal_refined": record})
+
+
 def _lens_map(keys: Keyframes, work: Path, choice: LensChoice, info: VideoInfo, size: tuple[int, int],
               options: MapOptions, seconds: dict[str, float], report: Report, token: pycolmap.CancellationToken | None
               ) -> tuple[list[pycolmap.Reconstruction], LensChoice]:
@@ -207,7 +230,10 @@ def _lens_map(keys: Keyframes, work: Path, choice: LensChoice, info: VideoInfo, 
     (``lens_choice.PRIORS``, the matches reused) that holds most keyframes and reprojects best,
     and the choice with the prior it started from and what each prior gave."""
     if choice.fixed:
-        return _map(keys, work, MapCamera(choice.lens.scaled(*size)), options, seconds, report, token), choice
+        models = _map(keys, work, MapCamera(choice.lens.scaled(*size)), options, seconds, report, token)
+        if choice.source == "profile" and _coverage(models, keys) < MIN_MAP_COVERAGE:
+            return _unit_refined(keys, work, models, choice, size, options, seconds, report, token)
+        return models, choice
     tried, best = [], None
     for number, prior in enumerate(priors(*size)):
         camera = MapCamera(prior, refine=True)
