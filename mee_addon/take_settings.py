@@ -29,7 +29,10 @@ class TakeSettings:
 
 
 def current_settings(take_dir: str | os.PathLike) -> TakeSettings:
-    spec = read_take_spec(take_dir)
+    return _settings_of(read_take_spec(take_dir))
+
+
+def _settings_of(spec: TakeSpec) -> TakeSettings:
     above = spec.camera_rig.camera_above_mark_m
     return TakeSettings((spec.board or BOARD).height_m, ABOVE_MARK_M if above is None else above, spec.camera_intrinsics,
                         spec.hand_detector)
@@ -39,7 +42,7 @@ def save_settings(take_dir: str | os.PathLike, **changes: Any) -> list[str]:
     """Write the ``TakeSettings`` fields in ``changes`` into take.json; the names of those that
     changed (nothing is written when none did). InputError, naming the key, for a bad value."""
     spec = read_take_spec(take_dir)
-    before = current_settings(take_dir)
+    before = _settings_of(spec)
     changed = [name for name, value in changes.items() if getattr(before, name) != value]
     if changed:
         write_take(take_dir, _with(spec, changes))
