@@ -284,7 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="folder for camera.npz and points.ply")
     p.add_argument("--intrinsics", default=None, metavar="[MODEL:]FX,FY,CX,CY[,DIST...]",
                    help="the lens in pixels of the video: fx,fy,cx,cy (a pinhole), or opencv:fx,fy,cx,cy,k1,k2,p1,p2,k3 "
-                   "or fisheye:fx,fy,cx,cy,k1,k2,k3,k4 (default: from the ChArUco board, the GoPro lens table, or estimated)")
+                   "or fisheye:fx,fy,cx,cy,k1,k2,k3,k4 (default: from the ChArUco board, the GoPro lens table (its focal length refined by up to 5 %% where that "
+                   "maps the keyframes better), or estimated)")
     p.add_argument("--lens", default=None, metavar="FILE.json",
                    help="the lens as JSON: model, fx, fy, cx, cy, dist (and width, height if not the video's)")
     p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")

@@ -73,8 +73,7 @@ def test_a_self_calibrated_lens_still_tracks_every_frame(walk):
 
 def test_a_table_lens_mapped_with_its_focal_refined_finds_the_cameras_own(tmp_path):
     """The GoPro table holds a model's calibration, and one camera is a percent or two off it:
-    when the table's lens held fixed breaks a map, tracking maps again with the focal length
-    refined (``solve._unit_refined``). On a walk filmed by a unit 2 % longer in focal length,
+    tracking maps the keyframes again with the focal length refined (``solve._unit_refined``). On a walk filmed by a unit 2 % longer in focal length,
     the refined focal lengths land within 1.5 % of the unit's, the distortion stays the table's."""
     unit = LENS.with_focal_scale(1.02)
     render_walk_clip(tmp_path / "walk.mp4", unit, SECONDS, FPS)

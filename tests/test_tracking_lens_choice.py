@@ -16,7 +16,7 @@ from mee_addon.lens_profiles import HERO6_WIDE
 from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.tracking import lens_choice
 from mee_addon.tracking.lens_choice import BoardScan, choose_lens, held_to_range, read_lens_file
-from mee_addon.tracking.solve import SolveOptions, solve_video
+from mee_addon.tracking.solve import MAX_UNIT_FOCAL, SolveOptions, keeps_refined, solve_video
 
 KARMA = "tests/fixtures/gopro-karma.mp4"
 
@@ -39,6 +39,19 @@ def test_self_calibration_is_held_to_a_plausible_range():
     assert held.dist[0] == -0.5 and math.isfinite(held.hfov_deg()) and len(bounds) >= 1
     plausible = Lens("opencv", 640, 360, 300.0, 300.0, 320.0, 180.0, (-0.1, 0.0, 0.0, 0.0, 0.0))
     assert held_to_range(plausible) == (plausible, [])
+
+
+def test_a_table_lens_refined_replaces_the_fixed_map_only_within_its_bound_and_when_it_explains_more():
+    """The GoPro table lens is mapped fixed and with its focal length refined; the refined map
+    wins on more keyframes, or as many reprojected better, and never past MAX_UNIT_FOCAL
+    (a real HERO5 walk refined the focal length by +600 %)."""
+    fixed = (60, 0.758)
+    assert keeps_refined(-0.0014, fixed, (60, 0.666))  # the bent street walk: same keyframes, better fit
+    assert keeps_refined(0.0246, (45, 0.741), (60, 0.722))  # the broken one: more keyframes
+    assert not keeps_refined(0.018, (60, 0.705), (60, 0.725))  # as many keyframes, a worse fit
+    assert not keeps_refined(0.0, fixed, (59, 0.5))  # a keyframe fewer outweighs a better fit
+    assert not keeps_refined(MAX_UNIT_FOCAL * 1.01, fixed, (65, 0.3)) and not keeps_refined(5.96, fixed, (65, 0.3))
+    assert not keeps_refined(None, fixed, (0, float("inf")))
 
 
 def test_a_self_calibration_that_ends_at_a_bound_is_mapped_again_there_and_warns(tmp_path, monkeypatch):

@@ -13,7 +13,7 @@ import pytest
 
 from mee_addon.lens import Lens
 from mee_addon.lens_profiles import HERO6_WIDE
-from mee_addon.tracking.solve import SolveOptions, solve_video
+from mee_addon.tracking.solve import MAX_UNIT_FOCAL, SolveOptions, solve_video
 from mee_addon.tracking.trajectory import LOST
 
 FIXTURES = "tests/fixtures"
@@ -41,6 +41,9 @@ def test_the_gopro_clip_is_tracked_through_its_table_lens_in_every_frame(karma):
     lens = summary["lens"]
     assert lens["source"] == "profile" and lens["fixed"] is True and lens["profile"]["camera"] == "HERO5 Black"
     assert lens["device"] == {"name": "Camera", "firmware": "HD5.02.02.00.00"} and lens["board"]["views"] == 0
+    # Mapped again with the focal length refined, the flight bends it far past a unit's spread: the table stays.
+    refined = lens["focal_refined"]
+    assert refined["kept"] is False and abs(refined["focal_moved"]) > MAX_UNIT_FOCAL, refined
     assert summary["camera"]["model"] == "OPENCV_FISHEYE" and summary["warnings"] == []
     used = Lens.from_json(json.loads(str(camera["lens_json"])))
     table = HERO6_WIDE.lens(854, 480)

@@ -206,21 +206,41 @@ def _mapped(video: str | os.PathLike, size: tuple[int, int], info: VideoInfo, in
 def _unit_refined(keys: Keyframes, work: Path, models: list[pycolmap.Reconstruction], choice: LensChoice,
                   size: tuple[int, int], options: MapOptions, seconds: dict[str, float], report: Report,
                   token: pycolmap.CancellationToken | None) -> tuple[list[pycolmap.Reconstruction], LensChoice]:
-    """A GoPro table lens whose map broke, mapped again with its focal length refined.
+    """A GoPro table lens's map, and the same keyframes mapped again with its focal length
+    refined: the one that holds more keyframes, then reprojects better, is kept.
 
     The table holds a model's published calibration, and one camera differs from it by a
-    percent or two in focal length: on a synthetic street walk filmed through a unit 2 % off
-    the table, the table's lens held fixed mapped 72 % of the frames in three pieces, the
-    unit's own lens all of them. Refining from the start, though, lets forward walking bend
-    the focal length anywhere (a real HERO5 walk: +600 %), so it is only the fallback, kept
-    when it maps more keyframes and moves the focal length by no more than MAX_UNIT_FOCAL."""
+    percent or two in focal length. Through such a unit a fixed table lens broke one synthetic
+    street walk into three pieces (72 % of the frames). On another walk it held 96 % of the
+    frames but put the last eight keyframes eight metres off, and so did the unit's own lens:
+    a turn towards a plain wall leaves mostly far points, which do not hold a position. The
+    broken maps reprojected worse (0.76 px) than the refined map, which held the walk (0.67 px);
+    a second map of the same keyframes is a second chance, judged by how well it explains
+    them. Refined, the focal length is free to run anywhere on forward walking (a real HERO5
+    walk: +600 %), so a refined map is kept only when it stays within MAX_UNIT_FOCAL."""
     table = choice.lens.scaled(*size)
     refined = _remap(keys, work, MapCamera(table, refine_focal=True), options, seconds, report, token)
     moved = lens_of(next(iter(refined[0].cameras.values()))).fx / table.fx - 1.0 if refined else None
-    kept = moved is not None and abs(moved) <= MAX_UNIT_FOCAL and _coverage(refined, keys) > _coverage(models, keys)
-    record = {"keyframes": refined[0].num_reg_images() if refined else 0,
-              "focal_moved": None if moved is None else round(moved, 4), "kept": kept}
+    (fixed_keys, fixed_error), (refined_keys, refined_error) = map_quality(models), map_quality(refined)
+    kept = keeps_refined(moved, (fixed_keys, fixed_error), (refined_keys, refined_error))
+    record = {"keyframes": refined_keys, "error_px": _rounded_error(refined_error), "fixed_keyframes": fixed_keys,
+              "fixed_error_px": _rounded_error(fixed_error), "focal_moved": None if moved is None else round(moved, 4),
+              "kept": kept}
     return (refined if kept else models), LensChoice(choice.lens, choice.source, {**choice.details, "focal_refined": record})
+
+
+def keeps_refined(focal_moved: float | None, fixed: tuple[int, float], refined: tuple[int, float]) -> bool:
+    """Whether the map with the table's focal length refined replaces the fixed one: its focal
+    length moved (a fraction; None: no map) within MAX_UNIT_FOCAL, and it holds more keyframes
+    or as many with a lower mean reprojection error (``map_quality``'s pairs)."""
+    if focal_moved is None or abs(focal_moved) > MAX_UNIT_FOCAL:
+        return False
+    return (refined[0], -refined[1]) > (fixed[0], -fixed[1])
+
+
+def _rounded_error(error: float) -> float | None:
+    """A map's reprojection error for the record: None for no map (JSON has no infinity)."""
+    return round(error, 3) if np.isfinite(error) else None
 
 
 def _lens_map(keys: Keyframes, work: Path, choice: LensChoice, info: VideoInfo, size: tuple[int, int],
@@ -231,7 +251,7 @@ def _lens_map(keys: Keyframes, work: Path, choice: LensChoice, info: VideoInfo, 
     and the choice with the prior it started from and what each prior gave."""
     if choice.fixed:
         models = _map(keys, work, MapCamera(choice.lens.scaled(*size)), options, seconds, report, token)
-        if choice.source == "profile" and _coverage(models, keys) < MIN_MAP_COVERAGE:
+        if choice.source == "profile":
             return _unit_refined(keys, work, models, choice, size, options, seconds, report, token)
         return models, choice
     tried, best = [], None
