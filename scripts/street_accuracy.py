@@ -31,7 +31,8 @@ TESTS_DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "bandai"
 DEFAULT_CLIPS = (TESTS_DATA / "dataset-1_walk_happy_002.bvh", TESTS_DATA / "dataset-2_walk-turn-left_active_005.bvh")
 CAMERAS = {"wide+gopro": ("wide", "gopro"), "pinhole": ("pinhole", "none")}
 COLUMNS = ("clip", "seed", "camera", "slam_registered_fraction", "slam_rot_err_deg", "slam_pos_err_cm", "head_rot_err_deg",
-           "head_pos_err_cm", "sync_err_ms", "mpjpe_cm", "mpjpe_minus_pinhole_cm", "slam_s")
+           "head_pos_err_cm", "sync_err_ms", "mpjpe_cm", "mpjpe_minus_pinhole_cm", "perf_head_tracked_fraction",
+           "mpjpe_head_tracked_cm", "slam_s")
 
 
 def one_take(clip: Path, seed: int, camera: str, out: Path, stabilisation: str) -> dict:

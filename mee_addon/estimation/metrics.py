@@ -24,11 +24,16 @@ def jitter(positions: np.ndarray, fps: float) -> float:
     return float(np.linalg.norm(np.diff(positions, n=3, axis=0), axis=-1).mean() * fps**3)
 
 
+def joint_errors(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """(T, 22) distances (metres) between predicted and true body joints, both world, (T, >=22, 3)."""
+    return np.linalg.norm(np.asarray(predicted)[:, list(BODY_JOINTS)] - np.asarray(truth)[:, list(BODY_JOINTS)], axis=-1)
+
+
 def motion_metrics(predicted: np.ndarray, truth: np.ndarray, fps: float) -> dict:
     """Errors of predicted joint positions (T, >=22, 3) against the truth, both world, metres."""
     pred = np.asarray(predicted)[:, list(BODY_JOINTS)]
     gt = np.asarray(truth)[:, list(BODY_JOINTS)]
-    err = np.linalg.norm(pred - gt, axis=-1)
+    err = joint_errors(predicted, truth)
     rel = np.linalg.norm((pred - pred[:, :1]) - (gt - gt[:, :1]), axis=-1)
     vel = np.linalg.norm(np.diff(pred, axis=0) - np.diff(gt, axis=0), axis=-1) * fps
     return {

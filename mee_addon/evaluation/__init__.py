@@ -19,11 +19,13 @@ from ..estimation.metrics import evaluate_take_motion
 from ..keypoints.evaluate import evaluate_seen_wrists
 from ..stages import STAGES
 from ..tracking.accuracy import evaluate_slam
+from .head_tracked import evaluate_head_tracked
 
 Evaluator = Callable[[Path, dict, str], dict]
 
 #: Evaluators in pipeline order; each gets (take folder, ground truth arrays, "est" or "opt").
-EVALUATORS: list[Evaluator] = [evaluate_slam, evaluate_calibration, evaluate_take_motion, evaluate_seen_wrists]
+EVALUATORS: list[Evaluator] = [evaluate_slam, evaluate_calibration, evaluate_take_motion, evaluate_head_tracked,
+                               evaluate_seen_wrists]
 
 
 def load_ground_truth(take: Path) -> dict[str, np.ndarray]:
