@@ -2,12 +2,14 @@
 
     PYTHONPATH=. .venv/bin/python scripts/street_accuracy.py --out DIR [--clips A.bvh B.bvh] [--seeds 1 2] [--jobs 2]
 
-Each (clip, seed) becomes two synthetic street takes that differ only in the camera: ``wide``
+Each (clip, seed) becomes synthetic street takes that differ only in the camera: ``wide``
 with ``gopro`` effects (rolling shutter, motion blur, auto-exposure, sensor noise,
-compression), and ``pinhole`` without effects. Both carry the telemetry a GoPro since the
+compression); ``pinhole`` (92 degrees) and ``pinhole-wide`` (as wide across as ``wide``),
+both without effects (``--cameras`` picks some). All carry the telemetry a GoPro since the
 HERO8 writes with HyperSmooth off (CORI, IORI at identity, GRAV), so calibration levels the
-street by gravity as it would a real take (``--stabilisation`` chooses another mode). Both go through every stage and ``eval``;
-one JSON line per take, then a Markdown table with the difference in MPJPE between the twins.
+street by gravity as it would a real take (``--stabilisation`` chooses another mode). All go
+through every stage and ``eval``;
+one JSON line per take, then a Markdown table with each take's MPJPE less each pinhole twin's.
 The default clips are the two validation clips in ``tests/data/bandai`` (never seen in
 training); each take is kept in ``--out``, and a take already synthesised there is reused.
 """
@@ -29,9 +31,9 @@ from mee_addon.synth.session import synthesise
 
 TESTS_DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "bandai"
 DEFAULT_CLIPS = (TESTS_DATA / "dataset-1_walk_happy_002.bvh", TESTS_DATA / "dataset-2_walk-turn-left_active_005.bvh")
-CAMERAS = {"wide+gopro": ("wide", "gopro"), "pinhole": ("pinhole", "none")}
+CAMERAS = {"wide+gopro": ("wide", "gopro"), "pinhole": ("pinhole", "none"), "pinhole-wide": ("pinhole-wide", "none")}
 COLUMNS = ("clip", "seed", "camera", "slam_registered_fraction", "slam_rot_err_deg", "slam_pos_err_cm", "head_rot_err_deg",
-           "head_pos_err_cm", "sync_err_ms", "mpjpe_cm", "mpjpe_minus_pinhole_cm", "perf_head_tracked_fraction",
+           "head_pos_err_cm", "sync_err_ms", "mpjpe_cm", "mpjpe_minus_pinhole_cm", "mpjpe_minus_pinhole_wide_cm", "perf_head_tracked_fraction",
            "mpjpe_head_tracked_cm", "slam_s")
 
 
@@ -60,16 +62,18 @@ def main() -> None:
     parser.add_argument("--seeds", nargs="*", type=int, default=[1])
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--stabilisation", choices=stabilise.MODES, default="hypersmooth-off")
+    parser.add_argument("--cameras", nargs="*", choices=list(CAMERAS), default=list(CAMERAS))
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    work = [(clip, seed, camera) for clip in args.clips for seed in args.seeds for camera in CAMERAS]
+    work = [(clip, seed, camera) for clip in args.clips for seed in args.seeds for camera in args.cameras]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(one_take, *zip(*work, strict=True), [args.out] * len(work), [args.stabilisation] * len(work)))
-    pinhole = {(r["clip"], r["seed"]): r.get("mpjpe_cm") for r in rows if r["camera"] == "pinhole"}
     for row in rows:
-        twin = pinhole.get((row["clip"], row["seed"]))
-        if row.get("mpjpe_cm") is not None and twin is not None:
-            row["mpjpe_minus_pinhole_cm"] = row["mpjpe_cm"] - twin
+        for camera, column in (("pinhole", "mpjpe_minus_pinhole_cm"), ("pinhole-wide", "mpjpe_minus_pinhole_wide_cm")):
+            twin = next((r.get("mpjpe_cm") for r in rows if r["camera"] == camera
+                         and (r["clip"], r["seed"]) == (row["clip"], row["seed"])), None)
+            if row.get("mpjpe_cm") is not None and twin is not None:
+                row[column] = row["mpjpe_cm"] - twin
         print(json.dumps(row))
     print(markdown_table(rows, COLUMNS))
 
