@@ -4,12 +4,13 @@
 
 Each (clip, seed) becomes synthetic street takes that differ only in the camera: ``wide``
 with ``gopro`` effects (rolling shutter, motion blur, auto-exposure, sensor noise,
-compression); ``pinhole`` (92 degrees) and ``pinhole-wide`` (as wide across as ``wide``),
-both without effects (``--cameras`` picks some). All carry the telemetry a GoPro since the
-HERO8 writes with HyperSmooth off (CORI, IORI at identity, GRAV), so calibration levels the
-street by gravity as it would a real take (``--stabilisation`` chooses another mode). All go
-through every stage and ``eval``;
-one JSON line per take, then a Markdown table with each take's MPJPE less each pinhole twin's.
+compression), its lens from the GoPro table as for real footage; ``pinhole`` (92 degrees,
+its lens self-calibrated) and ``pinhole-wide``, the reference: as wide across as ``wide``,
+its true lens given in take.json. Neither pinhole has effects (``--cameras`` picks twins).
+All carry the telemetry a GoPro since the HERO8 writes with HyperSmooth off (CORI, IORI at
+identity, GRAV), so calibration levels the street by gravity as it would a real take
+(``--stabilisation`` chooses another mode). All go through every stage and ``eval``; one
+JSON line per take, then a Markdown table with each take's MPJPE less each pinhole twin's.
 The default clips are the two validation clips in ``tests/data/bandai`` (never seen in
 training); each take is kept in ``--out``, and a take already synthesised there is reused.
 """
@@ -31,20 +32,32 @@ from mee_addon.synth.session import synthesise
 
 TESTS_DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "bandai"
 DEFAULT_CLIPS = (TESTS_DATA / "dataset-1_walk_happy_002.bvh", TESTS_DATA / "dataset-2_walk-turn-left_active_005.bvh")
-CAMERAS = {"wide+gopro": ("wide", "gopro"), "pinhole": ("pinhole", "none"), "pinhole-wide": ("pinhole-wide", "none")}
+#: Per twin: the lens, the effects, and whether take.json gives tracking the true lens.
+CAMERAS = {"wide+gopro": ("wide", "gopro", False), "pinhole": ("pinhole", "none", False),
+           "pinhole-wide": ("pinhole-wide", "none", True)}
 COLUMNS = ("clip", "seed", "camera", "slam_registered_fraction", "slam_rot_err_deg", "slam_pos_err_cm", "head_rot_err_deg",
            "head_pos_err_cm", "sync_err_ms", "mpjpe_cm", "mpjpe_minus_pinhole_cm", "mpjpe_minus_pinhole_wide_cm", "perf_head_tracked_fraction",
            "mpjpe_head_tracked_cm", "slam_s")
 
 
+def _give_true_lens(take_json: Path) -> None:
+    """The take's true lens as its ``camera_intrinsics``, as a user who measured it would give it."""
+    spec = json.loads(take_json.read_text())
+    truth = spec["ground_truth_lens"]
+    spec["camera_intrinsics"] = {key: truth[key] for key in ("model", "fx", "fy", "cx", "cy", "dist")}
+    take_json.write_text(json.dumps(spec, indent=2))
+
+
 def one_take(clip: Path, seed: int, camera: str, out: Path, stabilisation: str) -> dict:
     """Synthesise, run and score one take; a failed stage is reported, not raised."""
-    lens, effects = CAMERAS[camera]
+    lens, effects, given = CAMERAS[camera]
     take = out / f"{clip.stem}-s{seed}-{camera.replace('+', '-')}"
     row: dict = {"clip": clip.stem, "seed": seed, "camera": camera}
     try:
         if not (take / "gt.npz").exists():
             synthesise(clip, take, seed=seed, scene="street", lens=lens, effects=EFFECTS[effects], stabilisation=stabilisation)
+        if given:
+            _give_true_lens(take / "take.json")
         for name in STAGES:
             run_stage(take, name)
     except Exception as exc:  # noqa: BLE001 - the table says which take failed and why
