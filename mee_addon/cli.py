@@ -212,9 +212,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=30.0, help="the head camera's frame rate (default 30; GoPros also film at 60)")
     p.add_argument("--scene", choices=("room", "street"), default="room",
                    help="where the take is filmed: a furnished room (default) or outdoors along a street")
-    p.add_argument("--lens", choices=("wide", "linear", "pinhole", "pinhole-wide"), default="pinhole",
-                   help="the head camera's lens: GoPro Wide (about 118 degrees, fisheye), GoPro Linear (87 degrees), "
-                   "a distortion-free 92 degree pinhole (default), or a pinhole as wide across as Wide")
+    p.add_argument("--lens", choices=("wide", "linear", "pinhole"), default="pinhole",
+                   help="the head camera's lens: GoPro Wide (about 118 degrees, fisheye), GoPro Linear (87 degrees) "
+                   "or a distortion-free pinhole (default)")
     p.add_argument("--effects", choices=("none", "gopro"), default="none",
                    help="what the camera does to the picture besides its lens: none (default), or a GoPro's rolling "
                    "shutter, motion blur, auto-exposure, sensor noise and compression")

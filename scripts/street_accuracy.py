@@ -2,15 +2,12 @@
 
     PYTHONPATH=. .venv/bin/python scripts/street_accuracy.py --out DIR [--clips A.bvh B.bvh] [--seeds 1 2] [--jobs 2]
 
-Each (clip, seed) becomes synthetic street takes that differ only in the camera: ``wide``
+Each (clip, seed) becomes two synthetic street takes that differ only in the camera: ``wide``
 with ``gopro`` effects (rolling shutter, motion blur, auto-exposure, sensor noise,
-compression), its lens from the GoPro table as for real footage; ``pinhole`` (92 degrees,
-its lens self-calibrated) and ``pinhole-wide``, the reference: as wide across as ``wide``,
-its true lens given in take.json. Neither pinhole has effects (``--cameras`` picks twins).
-All carry the telemetry a GoPro since the HERO8 writes with HyperSmooth off (CORI, IORI at
-identity, GRAV), so calibration levels the street by gravity as it would a real take
-(``--stabilisation`` chooses another mode). All go through every stage and ``eval``; one
-JSON line per take, then a Markdown table with each take's MPJPE less each pinhole twin's.
+compression), and ``pinhole`` without effects. Both carry the telemetry a GoPro since the
+HERO8 writes with HyperSmooth off (CORI, IORI at identity, GRAV), so calibration levels the
+street by gravity as it would a real take (``--stabilisation`` chooses another mode). Both go through every stage and ``eval``;
+one JSON line per take, then a Markdown table with the difference in MPJPE between the twins.
 The default clips are the two validation clips in ``tests/data/bandai`` (never seen in
 training); each take is kept in ``--out``, and a take already synthesised there is reused.
 """
@@ -32,32 +29,20 @@ from mee_addon.synth.session import synthesise
 
 TESTS_DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "bandai"
 DEFAULT_CLIPS = (TESTS_DATA / "dataset-1_walk_happy_002.bvh", TESTS_DATA / "dataset-2_walk-turn-left_active_005.bvh")
-#: Per twin: the lens, the effects, and whether take.json gives tracking the true lens.
-CAMERAS = {"wide+gopro": ("wide", "gopro", False), "pinhole": ("pinhole", "none", False),
-           "pinhole-wide": ("pinhole-wide", "none", True)}
+CAMERAS = {"wide+gopro": ("wide", "gopro"), "pinhole": ("pinhole", "none")}
 COLUMNS = ("clip", "seed", "camera", "slam_registered_fraction", "slam_rot_err_deg", "slam_pos_err_cm", "head_rot_err_deg",
-           "head_pos_err_cm", "sync_err_ms", "mpjpe_cm", "mpjpe_minus_pinhole_cm", "mpjpe_minus_pinhole_wide_cm", "perf_head_tracked_fraction",
+           "head_pos_err_cm", "sync_err_ms", "mpjpe_cm", "mpjpe_minus_pinhole_cm", "perf_head_tracked_fraction",
            "mpjpe_head_tracked_cm", "slam_s")
-
-
-def _give_true_lens(take_json: Path) -> None:
-    """The take's true lens as its ``camera_intrinsics``, as a user who measured it would give it."""
-    spec = json.loads(take_json.read_text())
-    truth = spec["ground_truth_lens"]
-    spec["camera_intrinsics"] = {key: truth[key] for key in ("model", "fx", "fy", "cx", "cy", "dist")}
-    take_json.write_text(json.dumps(spec, indent=2))
 
 
 def one_take(clip: Path, seed: int, camera: str, out: Path, stabilisation: str) -> dict:
     """Synthesise, run and score one take; a failed stage is reported, not raised."""
-    lens, effects, given = CAMERAS[camera]
+    lens, effects = CAMERAS[camera]
     take = out / f"{clip.stem}-s{seed}-{camera.replace('+', '-')}"
     row: dict = {"clip": clip.stem, "seed": seed, "camera": camera}
     try:
         if not (take / "gt.npz").exists():
             synthesise(clip, take, seed=seed, scene="street", lens=lens, effects=EFFECTS[effects], stabilisation=stabilisation)
-        if given:
-            _give_true_lens(take / "take.json")
         for name in STAGES:
             run_stage(take, name)
     except Exception as exc:  # noqa: BLE001 - the table says which take failed and why
@@ -75,18 +60,16 @@ def main() -> None:
     parser.add_argument("--seeds", nargs="*", type=int, default=[1])
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--stabilisation", choices=stabilise.MODES, default="hypersmooth-off")
-    parser.add_argument("--cameras", nargs="*", choices=list(CAMERAS), default=list(CAMERAS))
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    work = [(clip, seed, camera) for clip in args.clips for seed in args.seeds for camera in args.cameras]
+    work = [(clip, seed, camera) for clip in args.clips for seed in args.seeds for camera in CAMERAS]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(one_take, *zip(*work, strict=True), [args.out] * len(work), [args.stabilisation] * len(work)))
+    pinhole = {(r["clip"], r["seed"]): r.get("mpjpe_cm") for r in rows if r["camera"] == "pinhole"}
     for row in rows:
-        for camera, column in (("pinhole", "mpjpe_minus_pinhole_cm"), ("pinhole-wide", "mpjpe_minus_pinhole_wide_cm")):
-            twin = next((r.get("mpjpe_cm") for r in rows if r["camera"] == camera
-                         and (r["clip"], r["seed"]) == (row["clip"], row["seed"])), None)
-            if row.get("mpjpe_cm") is not None and twin is not None:
-                row[column] = row["mpjpe_cm"] - twin
+        twin = pinhole.get((row["clip"], row["seed"]))
+        if row.get("mpjpe_cm") is not None and twin is not None:
+            row["mpjpe_minus_pinhole_cm"] = row["mpjpe_cm"] - twin
         print(json.dumps(row))
     print(markdown_table(rows, COLUMNS))
 

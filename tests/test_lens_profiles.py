@@ -99,16 +99,13 @@ def test_a_synthetic_wide_camera_names_its_model_and_is_one_unit_of_it(tmp_path)
     the table serves with the HERO9's calibration, while the camera's own lens is a unit of
     the model, a little off that calibration."""
     from mee_addon.synth import stabilise
-    from mee_addon.synth.lenses import GOPRO_MODEL, PINHOLE, PINHOLE_WIDE, WIDE, unit_lens
+    from mee_addon.synth.lenses import GOPRO_MODEL, PINHOLE, WIDE, unit_lens
 
     units = [unit_lens("wide", seed) for seed in range(40)]
     focal = np.array([unit.fx / WIDE.fx for unit in units])
     assert 0.005 < focal.std() < 0.015 and np.abs(focal - 1.0).max() <= 0.02 + 1e-9
     assert 0.5 < np.std([unit.hfov_deg() for unit in units]) < 3.0  # degrees either side of the model's 118.7
     assert unit_lens("wide", 7) == unit_lens("wide", 7) and unit_lens("pinhole", 7) == PINHOLE
-    # The wide pinhole twin sees as far across as the Wide lens, without its bending.
-    assert unit_lens("pinhole-wide", 7) == PINHOLE_WIDE and not PINHOLE_WIDE.distorted
-    assert abs(PINHOLE_WIDE.hfov_deg() - WIDE.hfov_deg()) < 0.01
     video = tmp_path / "head.mp4"
     writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 30.0, (64, 36))
     for _ in range(30):

@@ -14,10 +14,6 @@ synthetic takes film through the lenses a GoPro films through, at the synthetic 
   modelled as a small ``k1``. ``lens_profiles`` treats real Linear footage as a pinhole, which
   this lens lets tracking be tested against.
 - ``pinhole``: the distortion-free 92 degree camera every synthetic take had before.
-- ``pinhole-wide``: distortion-free and as wide across as ``wide`` (118.7 degrees): the twin
-  that tells what the Wide lens's bending and a GoPro's effects cost from what its field of
-  view gives. Against the 92 degree twin a street take compares views, not lenses: that twin
-  lost the board marks behind a plain facade that the Wide lens kept in view.
 """
 
 from __future__ import annotations
@@ -42,9 +38,7 @@ LINEAR = Lens("opencv", *IMAGE_SIZE, _LINEAR_F, _LINEAR_F, IMAGE_SIZE[0] / 2, IM
               (LINEAR_K1, 0.0, 0.0, 0.0, 0.0))
 PINHOLE = Lens.pinhole_from_fov(*IMAGE_SIZE, HFOV_DEG)
 
-PINHOLE_WIDE = Lens.pinhole_from_fov(*IMAGE_SIZE, WIDE.hfov_deg())
-
-LENSES = {"wide": WIDE, "linear": LINEAR, "pinhole": PINHOLE, "pinhole-wide": PINHOLE_WIDE}
+LENSES = {"wide": WIDE, "linear": LINEAR, "pinhole": PINHOLE}
 #: The GoPro a take filmed through the Wide lens names in its GPMF (``DVNM``), where it writes
 #: the settings a HERO8 and later do: one the lens table serves with the HERO9's calibration.
 GOPRO_MODEL = "HERO10 Black"
