@@ -33,6 +33,9 @@ class ModelConfig:
     feedforward: int = 256
     dual: bool = True
     two_stage: bool = True
+    #: Dropout in the encoder layers while training: a regulariser against learning the
+    #: training styles by heart (inference is unaffected; 0 in checkpoints made before it).
+    dropout: float = 0.0
 
     @property
     def input_dim(self) -> int:
@@ -52,7 +55,7 @@ class _Encoder(nn.Module):
     def __init__(self, cfg: ModelConfig, out_dim: int) -> None:
         super().__init__()
         self.position = nn.Parameter(torch.zeros(1, cfg.window, cfg.width))
-        layer = nn.TransformerEncoderLayer(cfg.width, cfg.heads, cfg.feedforward, dropout=0.0, batch_first=True, norm_first=True)
+        layer = nn.TransformerEncoderLayer(cfg.width, cfg.heads, cfg.feedforward, dropout=cfg.dropout, batch_first=True, norm_first=True)
         self.encoder = nn.TransformerEncoder(layer, cfg.layers, enable_nested_tensor=False)
         self.head = nn.Sequential(nn.LayerNorm(cfg.width), nn.Linear(cfg.width, 256), nn.GELU(), nn.Linear(256, out_dim))
 

@@ -65,6 +65,9 @@ class SensorNoise:
         return cls(3.0, 2.0, 0.0, 0.0, 0.5, 0.0, 0.1, 0.0, (2, 10), 1.0, 0.005)
 
 
+LOSS_WEIGHTS = {"rot": 1.0, "pos": 5.0, "vel": 0.5, "root": 5.0, "ee": 5.0, "contact": 0.1}
+
+
 @dataclass(frozen=True)
 class Recipe:
     steps: int = 5000
@@ -80,6 +83,9 @@ class Recipe:
     #: Dataset 1 is few frames but most of the contents (dash, bow, punch, kick, dance) and
     #: styles, so drawing it a third of the time keeps its variety from drowning in dataset 2.
     dataset_1_share: float | None = 1 / 3
+    #: The velocity loss's weight (LOSS_WEIGHTS' by default): heavier trades position error
+    #: for smoother motion on styles the model has not seen.
+    velocity_weight: float = LOSS_WEIGHTS["vel"]
 
 
 #: The augmentations ``--augment`` can leave out, for the ablations (``balance``: dataset 1's share).
@@ -120,9 +126,6 @@ class WindowDraw:
         first = torch.rand(count, generator=gen) < self.share
         picks = [pool[torch.randint(len(pool), (count,), generator=gen)] for pool in self.pools]
         return torch.where(first, picks[0], picks[1])
-
-
-LOSS_WEIGHTS = {"rot": 1.0, "pos": 5.0, "vel": 0.5, "root": 5.0, "ee": 5.0, "contact": 0.1}
 
 
 def _random_rotations(shape: tuple[int, ...], degrees: float, gen: torch.Generator) -> torch.Tensor:
@@ -204,7 +207,8 @@ def predicted_positions(out: dict[str, torch.Tensor], offsets: torch.Tensor) -> 
     return pos
 
 
-def losses(model: FEst, features, targets, truth_pos, offsets) -> tuple[torch.Tensor, dict[str, float], torch.Tensor]:
+def losses(model: FEst, features, targets, truth_pos, offsets,
+           weights: dict[str, float] = LOSS_WEIGHTS) -> tuple[torch.Tensor, dict[str, float], torch.Tensor]:
     out = model(features)
     pos = predicted_positions(out, offsets)
     parts = {
@@ -216,7 +220,7 @@ def losses(model: FEst, features, targets, truth_pos, offsets) -> tuple[torch.Te
     }
     if "end_effectors" in out:
         parts["ee"] = F.l1_loss(out["end_effectors"], targets.end_effectors)
-    total = sum(LOSS_WEIGHTS[k] * v for k, v in parts.items())
+    total = sum(weights[k] * v for k, v in parts.items())
     mpjpe = (pos - truth_pos).norm(dim=-1).mean()
     return total, {k: float(v.detach()) for k, v in parts.items()}, mpjpe
 
@@ -274,6 +278,7 @@ def train(
     model.body_offsets, model.body_standing_heights = training_body(train_set, train_src)
     opt = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
     params = sum(p.numel() for p in model.parameters())
+    weights = {**LOSS_WEIGHTS, "vel": recipe.velocity_weight}
     log(f"model {cfg.to_json()} params {params}; train windows {len(train_src.starts)}, validation windows "
         + ", ".join(f"{name} {len(src.starts)}" for name, src in val_srcs.items()))
     start = time.perf_counter()
@@ -300,7 +305,8 @@ def train(
             break
         lr = scheduled_lr(recipe.lr, recipe.warmup, step, progress)
         starts = draw(recipe.batch, gen)
-        total, parts, mpjpe = losses(model, *simulate(training_batch(train_src, starts, gen, recipe), cfg, gen, recipe.sensors))
+        batch = simulate(training_batch(train_src, starts, gen, recipe), cfg, gen, recipe.sensors)
+        total, parts, mpjpe = losses(model, *batch, weights)
         optimiser_step(opt, model, total, lr)
         step += 1
         if step % 50 == 0:
@@ -325,7 +331,8 @@ def last_checkpoint_path(out: str | os.PathLike) -> Path:
 
 def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Recipe.steps, dual: bool = True,
                        two_stage: bool = True, archive: str | None = None, threads: int = 2,
-                       augment: set[str] | None = None) -> dict:
+                       augment: set[str] | None = None, dropout: float = 0.0, weight_decay: float = Recipe.weight_decay,
+                       velocity_weight: float = Recipe.velocity_weight) -> dict:
     """What ``python -m mee_addon train`` runs: the cached data, the fixed split, the recipe
     with the named augmentations (all of them by default)."""
     from . import dataset
@@ -333,15 +340,16 @@ def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Rec
     torch.set_num_threads(threads)
     data = dataset.load(archive or dataset.DEFAULT_ARCHIVE)
     train_set, val_sets = data.split_validation()
-    cfg = ModelConfig(dual=dual, two_stage=two_stage)
-    recipe = recipe_with(set(AUGMENT_PARTS) if augment is None else augment, steps=steps, seed=seed)
+    cfg = ModelConfig(dual=dual, two_stage=two_stage, dropout=dropout)
+    recipe = recipe_with(set(AUGMENT_PARTS) if augment is None else augment, steps=steps, seed=seed,
+                         weight_decay=weight_decay, velocity_weight=velocity_weight)
     return train(train_set, val_sets, out, cfg, recipe, minutes, log=lambda m: print(m, flush=True))
 
 
 def _summary(cfg: ModelConfig, recipe: Recipe, minutes: float, params: int, step: int, run: dict, start: float,
              train_set: MotionSet, val_sets: dict[str, MotionSet]) -> dict:
     return {
-        "config": cfg.to_json(), "recipe": asdict(recipe), "loss_weights": LOSS_WEIGHTS,
+        "config": cfg.to_json(), "recipe": asdict(recipe), "loss_weights": {**LOSS_WEIGHTS, "vel": recipe.velocity_weight},
         "minutes_cap": minutes, "parameters": params, "steps_run": step, "best_step": run["best_step"],
         "chosen_by": next(iter(val_sets)), "val_window_mpjpe_cm": round(run["best"], 3),
         "train_seconds": round(time.perf_counter() - start, 1), "validation_history": run["history"],

@@ -1,0 +1,64 @@
+"""A short F_est training run on the demo clip: what the checkpoint records and how it infers."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import DEMO_BVH
+
+from mee_addon.bvh import read_bvh
+from mee_addon.estimation import dataset
+from mee_addon.estimation.infer import Estimator
+from mee_addon.estimation.inputs import from_motion
+from mee_addon.estimation.model import ModelConfig
+from mee_addon.estimation.train import last_checkpoint_path, recipe_with, train
+from mee_addon.retarget import retarget
+
+
+@pytest.fixture(scope="module")
+def demo_set() -> tuple[dataset.MotionSet, object]:
+    motion = retarget(read_bvh(DEMO_BVH))
+    arrays = dataset.clip_arrays(motion)
+    clips = dataset.MotionSet(["dataset-2_demo_normal_001.bvh"], np.array([0, motion.num_frames]),
+                              motion.skeleton.offsets[None].astype(np.float32),
+                              arrays["root"], arrays["quats"], arrays["wrist_acc"], arrays["contacts"])
+    return clips, motion
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, demo_set) -> tuple:
+    clips, _ = demo_set
+    out = tmp_path_factory.mktemp("fest") / "fest.safetensors"
+    cfg = ModelConfig(width=32, heads=2, layers=1, feedforward=64, dropout=0.2)
+    recipe = recipe_with({"body", "speed"}, steps=4, batch=8, warmup=1, weight_decay=0.05, velocity_weight=2.0)
+    summary = train(clips, {"unseen_styles": clips}, str(out), cfg, recipe, minutes=5.0, log=lambda _: None)
+    return out, summary
+
+
+def test_the_summary_records_the_regularisation_and_the_loss_weights(trained):
+    """A rerun from the file's metadata needs the dropout, the weight decay and the velocity weight it ran with."""
+    out, summary = trained
+    assert json.loads(summary["config"])["dropout"] == 0.2
+    assert summary["recipe"]["weight_decay"] == 0.05
+    assert summary["loss_weights"]["vel"] == 2.0 and summary["loss_weights"]["pos"] == 5.0
+    assert summary["steps_run"] == 4
+    assert out.exists() and last_checkpoint_path(out).exists()
+
+
+def test_a_model_trained_with_dropout_estimates_the_same_motion_twice(trained, demo_set):
+    """Dropout regularises training only: the loaded estimator is deterministic."""
+    out, _ = trained
+    _, motion = demo_set
+    estimator = Estimator(out)
+    assert estimator.model.cfg.dropout == 0.2
+    inputs = from_motion(motion).slice(0, 80)
+    first, second = estimator.estimate(inputs), estimator.estimate(inputs)
+    np.testing.assert_array_equal(first.rotations, second.rotations)
+    np.testing.assert_array_equal(first.root, second.root)
+
+
+def test_checkpoints_made_before_dropout_load_without_it():
+    """The shipped weights' config has no dropout field: it reads as none."""
+    cfg = ModelConfig.from_json(json.dumps({"window": 40, "width": 128, "heads": 4, "layers": 3, "feedforward": 256,
+                                            "dual": True, "two_stage": True}))
+    assert cfg.dropout == 0.0
