@@ -27,6 +27,19 @@ from .armature_motion import armature_motion
 BONE_MAP_PROP = "mee_bone_map"
 
 
+class RigRemoved(Exception):
+    """The rig being baked frame by frame was deleted in the meantime (the interface stays live during a bake)."""
+
+
+def is_removed(obj: bpy.types.ID) -> bool:
+    """Whether a Blender object this code holds has been deleted since (its Python wrapper then refuses every access)."""
+    try:
+        obj.as_pointer()
+    except ReferenceError:
+        return True
+    return False
+
+
 def rig_rest(armature: bpy.types.Object) -> RigRest:
     """The rig's bones, parents first, with their armature-space rest matrices."""
     def depth(bone):
@@ -166,6 +179,7 @@ def _through_constraints(target: bpy.types.Object, motion: Motion, rig: RigRest,
     frames = motion.num_frames
     quats = {c: np.empty((frames, 4)) for c in joint_of}
     locations = {c: np.empty((frames, 3)) for c in joint_of}
+    name = target.name
     try:
         for t in range(frames):
             for wave in waves:
@@ -177,8 +191,12 @@ def _through_constraints(target: bpy.types.Object, motion: Motion, rig: RigRest,
                 w, x, y, z = pb.rotation_quaternion
                 quats[control][t], locations[control][t] = (x, y, z, w), pb.location
             yield (t + 1) / frames
+            if is_removed(target):
+                raise RigRemoved(f"The rig {name} was deleted while it was being retargeted (after frame {t + 1} of "
+                                 f"{frames}): nothing was written; undo the deletion or pick another rig, then retarget again")
     except GeneratorExit:
-        kept.restore()
+        if not is_removed(target):
+            kept.restore()
         raise
     curves = []
     for control in joint_of:

@@ -12,7 +12,7 @@ import bpy
 from bpy.props import EnumProperty
 
 from ..bl_scene.armature import JOINTS_PROP
-from ..bl_scene.rig_retarget import retarget_onto, retarget_steps
+from ..bl_scene.rig_retarget import RigRemoved, retarget_onto, retarget_steps
 from ..mee_addon.retarget_rig import BONE_MAPS
 
 #: Seconds of baking per timer tick: short enough that the interface stays responsive.
@@ -56,7 +56,7 @@ class MEE_OT_retarget(bpy.types.Operator):
         except KeyError as exc:
             self.report({"ERROR"}, exc.args[0])
             return {"CANCELLED"}
-        return self._done(source, target, action)
+        return self._done(source.name, target.name, action)
 
     def invoke(self, context, event):
         if context.window is None:  # no interface to keep responsive
@@ -66,7 +66,7 @@ class MEE_OT_retarget(bpy.types.Operator):
         try:  # the first step reads the map and the motion: a rig it cannot map is refused now
             next(self._steps)
         except StopIteration as finished:  # a rig without constraints bakes at once
-            return self._done(_performer(context), context.active_object, finished.value)
+            return self._done(*reversed(self._names), finished.value)
         except KeyError as exc:
             self.report({"ERROR"}, exc.args[0])
             return {"CANCELLED"}
@@ -87,8 +87,10 @@ class MEE_OT_retarget(bpy.types.Operator):
             while time.perf_counter() < until:
                 done = next(self._steps)
         except StopIteration as finished:
-            target, source = (bpy.data.objects[name] for name in self._names)
-            return self._end(context, self._done(source, target, finished.value))
+            return self._end(context, self._done(*reversed(self._names), finished.value))
+        except RigRemoved as removed:
+            self.report({"ERROR"}, str(removed))
+            return self._end(context, {"CANCELLED"})
         context.window_manager.progress_update(done)
         context.workspace.status_text_set(f"Retargeting onto {self._names[0]}: {100 * done:.0f}% (Esc to cancel)")
         return {"RUNNING_MODAL"}
@@ -99,6 +101,6 @@ class MEE_OT_retarget(bpy.types.Operator):
         context.workspace.status_text_set(None)
         return result
 
-    def _done(self, source, target, action) -> set[str]:
-        self.report({"INFO"}, f"Retargeted {source.name} onto {target.name} as the action {action.name}")
+    def _done(self, source: str, target: str, action) -> set[str]:
+        self.report({"INFO"}, f"Retargeted {source} onto {target} as the action {action.name}")
         return {"FINISHED"}

@@ -8,7 +8,8 @@ their sensors, estimates each clip as one take and scores it over every frame. M
 frames of each set. ``--overlap`` scores each model with that many windows blended per frame;
 ``--other-body`` also scores the unseen styles performed by a body unlike the archive's
 performer (``OTHER_BODY``: taller, longer legs, shorter arms), the clips' own rotations on it.
-The per-content rows are for the first model given.
+The per-content rows are for the first model given; the unseen styles are also scored style by
+style for every model, since only a style no model trained on compares models fairly.
 """
 
 from __future__ import annotations
@@ -85,6 +86,7 @@ def main() -> int:
     sets = [*dataset.VALIDATION_SETS] + (["unseen_styles_other_body"] if args.other_body else [])
     rows: dict[str, dict[str, list[dict]]] = {s: defaultdict(list) for s in sets}
     per_content: dict[str, dict[str, list[dict]]] = {s: defaultdict(list) for s in sets}
+    per_style: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     with tarfile.open(args.archive) as archive:
         for member in archive:
             kind = dataset.validation_set(member.name) if member.name.endswith(".bvh") else None
@@ -98,16 +100,21 @@ def main() -> int:
             if args.other_body and kind == "unseen_styles":
                 variants["unseen_styles_other_body"] = other_body(motion)
             content = re.search(r"dataset-[12]_(.+?)_", Path(member.name).name).group(1)
+            style = re.search(r"_([^_]+)_\d+\.bvh$", member.name).group(1)
             for name, clip in variants.items():
                 for label, estimator in estimators.items():
                     metrics = evaluate_motion(estimator, clip)
                     rows[name][label].append(metrics)
+                    if name == "unseen_styles":
+                        per_style[style][label].append(metrics)
                     if label == first:
                         per_content[name][content].append(metrics)
     summary = {name: {label: frame_mean(r) for label, r in by_model.items()} for name, by_model in rows.items()}
     text = ""
     for name in sets:
         text += table(f"{name.replace('_', ' ').capitalize()}, ground-truth head", summary[name]) + "\n"
+    for style, by_model in sorted(per_style.items()):
+        text += table(f"Unseen style {style}", {label: frame_mean(r) for label, r in by_model.items()}) + "\n"
     for name in sets:
         text += table(f"{name.replace('_', ' ').capitalize()} by content ({first})",
                       {c: frame_mean(r) for c, r in sorted(per_content[name].items())}) + "\n"

@@ -210,6 +210,16 @@ def test_a_rigify_rig_is_driven_through_its_fk_controls_and_its_deform_bones_fol
     error = np.linalg.norm(got - truth, axis=-1)
     assert error.max() < 0.02, str(dict(zip(joints, error.max(0).round(3).tolist(), strict=True)))  # 3 mm measured
     assert json.loads(rig["mee_bone_map"])["left_wrist"] == "ORG-hand.L"
+    # The interface stays live while it bakes: a rig deleted part-way is named, and nothing is written.
+    module = blender("rig_retarget")
+    steps = module.retarget_steps(performer, rig)
+    next(steps), next(steps)
+    actions = len(bpy.data.actions)
+    bpy.data.objects.remove(rig)
+    with pytest.raises(module.RigRemoved, match=rf"The rig Hero was deleted while .*after frame 2 of {motion.num_frames}\)"):
+        next(steps)
+    steps.close()
+    assert len(bpy.data.actions) == actions
 
 
 #: A studio's own naming (3ds Max's Biped): no preset knows it, so the map is made in the form.
