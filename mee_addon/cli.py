@@ -140,7 +140,8 @@ def _train(args: argparse.Namespace) -> dict:
     return train_from_archive(args.out, args.minutes, seed=args.seed, steps=args.steps, dual=not args.no_dual,
                               two_stage=not args.single_stage, archive=args.data, threads=args.threads,
                               augment=None if args.augment is None else {p for p in args.augment.split(",") if p},
-                              dropout=args.dropout, weight_decay=args.weight_decay, velocity_weight=args.velocity_weight)
+                              **{k: v for k, v in (("dropout", args.dropout), ("weight_decay", args.weight_decay),
+                                                   ("velocity_weight", args.velocity_weight)) if v is not None})
 
 
 def _training_arguments(p: argparse.ArgumentParser, minutes: float, steps: int) -> None:
@@ -268,9 +269,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--augment", default=None, metavar="PARTS",
                    help="ablation: only these augmentations, comma-separated from mirror, body, speed, watch, balance "
                         "('' for the first recipe's; default all)")
-    p.add_argument("--dropout", type=float, default=0.0, help="dropout in the transformer layers while training (default 0)")
-    p.add_argument("--weight-decay", type=float, default=1e-4, help="AdamW's weight decay (default 1e-4)")
-    p.add_argument("--velocity-weight", type=float, default=0.5, help="the joint-velocity loss's weight (default 0.5)")
+    p.add_argument("--dropout", type=float, default=None, help="dropout in the transformer layers while training (default 0.1; "
+                   "the first recipe's 0)")
+    p.add_argument("--weight-decay", type=float, default=None, help="AdamW's weight decay (default 0.05; the first recipe's 1e-4)")
+    p.add_argument("--velocity-weight", type=float, default=None, help="the joint-velocity loss's weight (default 2; the first "
+                   "recipe's 0.5)")
     p.set_defaults(run=_train)
 
     p = sub.add_parser("train-manifold", help="train F_opt's motion manifold (the autoencoder) on F_est's training clips (CPU, under an hour)")

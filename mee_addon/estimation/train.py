@@ -65,7 +65,11 @@ class SensorNoise:
         return cls(3.0, 2.0, 0.0, 0.0, 0.5, 0.0, 0.1, 0.0, (2, 10), 1.0, 0.005)
 
 
-LOSS_WEIGHTS = {"rot": 1.0, "pos": 5.0, "vel": 0.5, "root": 5.0, "ee": 5.0, "contact": 0.1}
+#: The velocity term was 0.5 in the first recipe; 2.0 (with the regularisation below) gave the
+#: style no model trained on 6.53 cm instead of 7.03 and 29.9 cm/s instead of 34.0 (weights README).
+LOSS_WEIGHTS = {"rot": 1.0, "pos": 5.0, "vel": 2.0, "root": 5.0, "ee": 5.0, "contact": 0.1}
+#: Dropout in the encoder layers, with AdamW's weight decay at 0.05 (the first recipe had none and 1e-4).
+DEFAULT_DROPOUT = 0.1
 
 
 @dataclass(frozen=True)
@@ -73,7 +77,7 @@ class Recipe:
     steps: int = 5000
     batch: int = 96
     lr: float = 1e-3
-    weight_decay: float = 1e-4
+    weight_decay: float = 0.05
     warmup: int = 200
     seed: int = 0
     validate_every_s: float = 240.0
@@ -331,7 +335,7 @@ def last_checkpoint_path(out: str | os.PathLike) -> Path:
 
 def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Recipe.steps, dual: bool = True,
                        two_stage: bool = True, archive: str | None = None, threads: int = 2,
-                       augment: set[str] | None = None, dropout: float = 0.0, weight_decay: float = Recipe.weight_decay,
+                       augment: set[str] | None = None, dropout: float = DEFAULT_DROPOUT, weight_decay: float = Recipe.weight_decay,
                        velocity_weight: float = Recipe.velocity_weight) -> dict:
     """What ``python -m mee_addon train`` runs: the cached data, the fixed split, the recipe
     with the named augmentations (all of them by default)."""
