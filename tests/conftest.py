@@ -64,6 +64,20 @@ def demo_clip():
 
 
 @pytest.fixture(scope="session")
+def demo_motion_set():
+    """The demo clip as F_est's training data: one clip of arrays, as ``estimation.dataset`` caches them."""
+    import numpy as np
+
+    from mee_addon.estimation import dataset
+    from mee_addon.retarget import retarget
+
+    motion = retarget(read_bvh(DEMO_BVH))
+    arrays = dataset.clip_arrays(motion)
+    return dataset.MotionSet(["demo"], np.array([0, motion.num_frames]), motion.skeleton.offsets[None].astype(np.float32),
+                             arrays["root"], arrays["quats"], arrays["wrist_acc"], arrays["contacts"]), motion
+
+
+@pytest.fixture(scope="session")
 def blender():
     """The extension's Blender layer, loaded from this checkout into the bpy module."""
     from mee_addon.extension import blender_layer

@@ -2,28 +2,19 @@
 
 import math
 
-import numpy as np
 import pytest
 import torch
-from conftest import DEMO_BVH
 
-from mee_addon.bvh import read_bvh
-from mee_addon.estimation import dataset
 from mee_addon.estimation.train import SensorNoise, _dropouts, _watch_errors, recipe_with
 from mee_addon.estimation.windows import MARGIN, MIRROR, SEGMENTS, MotionAugment, WindowSource, body_scales
-from mee_addon.retarget import retarget
 from mee_addon.skeleton import SMPL_JOINTS
 
 AS_RECORDED = MotionAugment(0.0, 0.0, (1.5, 1.5), (1.0, 1.0))
 
 
 @pytest.fixture(scope="module")
-def source() -> WindowSource:
-    motion = retarget(read_bvh(DEMO_BVH))
-    arrays = dataset.clip_arrays(motion)
-    clips = dataset.MotionSet(["demo"], np.array([0, motion.num_frames]), motion.skeleton.offsets[None].astype(np.float32),
-                              arrays["root"], arrays["quats"], arrays["wrist_acc"], arrays["contacts"])
-    return WindowSource(clips, 40)
+def source(demo_motion_set) -> WindowSource:
+    return WindowSource(demo_motion_set[0], 40)
 
 
 def _starts(source: WindowSource) -> torch.Tensor:

@@ -4,30 +4,16 @@ import json
 
 import numpy as np
 import pytest
-from conftest import DEMO_BVH
 
-from mee_addon.bvh import read_bvh
-from mee_addon.estimation import dataset
 from mee_addon.estimation.infer import Estimator
 from mee_addon.estimation.inputs import from_motion
 from mee_addon.estimation.model import ModelConfig
 from mee_addon.estimation.train import last_checkpoint_path, recipe_with, train
-from mee_addon.retarget import retarget
 
 
 @pytest.fixture(scope="module")
-def demo_set() -> tuple[dataset.MotionSet, object]:
-    motion = retarget(read_bvh(DEMO_BVH))
-    arrays = dataset.clip_arrays(motion)
-    clips = dataset.MotionSet(["dataset-2_demo_normal_001.bvh"], np.array([0, motion.num_frames]),
-                              motion.skeleton.offsets[None].astype(np.float32),
-                              arrays["root"], arrays["quats"], arrays["wrist_acc"], arrays["contacts"])
-    return clips, motion
-
-
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory, demo_set) -> tuple:
-    clips, _ = demo_set
+def trained(tmp_path_factory, demo_motion_set) -> tuple:
+    clips, _ = demo_motion_set
     out = tmp_path_factory.mktemp("fest") / "fest.safetensors"
     cfg = ModelConfig(width=32, heads=2, layers=1, feedforward=64, dropout=0.2)
     recipe = recipe_with({"body", "speed"}, steps=4, batch=8, warmup=1, weight_decay=0.02, velocity_weight=1.0)
@@ -45,10 +31,10 @@ def test_the_summary_records_the_regularisation_and_the_loss_weights(trained):
     assert out.exists() and last_checkpoint_path(out).exists()
 
 
-def test_a_model_trained_with_dropout_estimates_the_same_motion_twice(trained, demo_set):
+def test_a_model_trained_with_dropout_estimates_the_same_motion_twice(trained, demo_motion_set):
     """Dropout regularises training only: the loaded estimator is deterministic."""
     out, _ = trained
-    _, motion = demo_set
+    _, motion = demo_motion_set
     estimator = Estimator(out)
     assert estimator.model.cfg.dropout == 0.2
     inputs = from_motion(motion).slice(0, 80)

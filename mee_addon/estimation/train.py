@@ -91,6 +91,10 @@ class Recipe:
     #: for smoother motion on styles the model has not seen.
     velocity_weight: float = LOSS_WEIGHTS["vel"]
 
+    @property
+    def loss_weights(self) -> dict[str, float]:
+        return {**LOSS_WEIGHTS, "vel": self.velocity_weight}
+
 
 #: The augmentations ``--augment`` can leave out, for the ablations (``balance``: dataset 1's share).
 AUGMENT_PARTS = ("mirror", "body", "speed", "watch", "balance")
@@ -282,7 +286,6 @@ def train(
     model.body_offsets, model.body_standing_heights = training_body(train_set, train_src)
     opt = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
     params = sum(p.numel() for p in model.parameters())
-    weights = {**LOSS_WEIGHTS, "vel": recipe.velocity_weight}
     log(f"model {cfg.to_json()} params {params}; train windows {len(train_src.starts)}, validation windows "
         + ", ".join(f"{name} {len(src.starts)}" for name, src in val_srcs.items()))
     start = time.perf_counter()
@@ -310,7 +313,7 @@ def train(
         lr = scheduled_lr(recipe.lr, recipe.warmup, step, progress)
         starts = draw(recipe.batch, gen)
         batch = simulate(training_batch(train_src, starts, gen, recipe), cfg, gen, recipe.sensors)
-        total, parts, mpjpe = losses(model, *batch, weights)
+        total, parts, mpjpe = losses(model, *batch, recipe.loss_weights)
         optimiser_step(opt, model, total, lr)
         step += 1
         if step % 50 == 0:
@@ -353,7 +356,7 @@ def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Rec
 def _summary(cfg: ModelConfig, recipe: Recipe, minutes: float, params: int, step: int, run: dict, start: float,
              train_set: MotionSet, val_sets: dict[str, MotionSet]) -> dict:
     return {
-        "config": cfg.to_json(), "recipe": asdict(recipe), "loss_weights": {**LOSS_WEIGHTS, "vel": recipe.velocity_weight},
+        "config": cfg.to_json(), "recipe": asdict(recipe), "loss_weights": recipe.loss_weights,
         "minutes_cap": minutes, "parameters": params, "steps_run": step, "best_step": run["best_step"],
         "chosen_by": next(iter(val_sets)), "val_window_mpjpe_cm": round(run["best"], 3),
         "train_seconds": round(time.perf_counter() - start, 1), "validation_history": run["history"],
