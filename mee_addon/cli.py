@@ -140,6 +140,7 @@ def _train(args: argparse.Namespace) -> dict:
     return train_from_archive(args.out, args.minutes, seed=args.seed, steps=args.steps, dual=not args.no_dual,
                               two_stage=not args.single_stage, archive=args.data, threads=args.threads,
                               augment=None if args.augment is None else {p for p in args.augment.split(",") if p},
+                              unseen_styles=None if args.unseen_styles is None else tuple(s for s in args.unseen_styles.split(",") if s),
                               **{k: v for k, v in (("dropout", args.dropout), ("weight_decay", args.weight_decay),
                                                    ("velocity_weight", args.velocity_weight)) if v is not None})
 
@@ -274,6 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--weight-decay", type=float, default=None, help="AdamW's weight decay (default 0.05; the first recipe's 1e-4)")
     p.add_argument("--velocity-weight", type=float, default=None, help="the joint-velocity loss's weight (default 2; the first "
                    "recipe's 0.5)")
+    p.add_argument("--unseen-styles", default=None, metavar="STYLES",
+                   help="dataset 1's styles to hold out whole and choose the model by, comma-separated "
+                        "(default happy,chimpira,musical)")
     p.set_defaults(run=_train)
 
     p = sub.add_parser("train-manifold", help="train F_opt's motion manifold (the autoencoder) on F_est's training clips (CPU, under an hour)")

@@ -3,12 +3,14 @@
 import math
 
 import numpy as np
+import pytest
 import torch
 from conftest import DEMO_BVH
 
 from mee_addon import rotations as rot
 from mee_addon import rotations_torch
 from mee_addon.bvh import read_bvh
+from mee_addon.errors import InputError
 from mee_addon.estimation import dataset, features
 from mee_addon.estimation.inputs import from_motion
 from mee_addon.estimation.metrics import motion_metrics
@@ -30,6 +32,18 @@ def test_validation_split_is_by_style_and_take_number():
     training, validation = clips.split_validation()
     assert training.names == names[1:2] and list(validation) == ["unseen_styles", "seen_styles"]
     assert validation["unseen_styles"].names == names[2:] and validation["seen_styles"].names == names[:1]
+
+
+def test_a_run_can_hold_out_fewer_styles_and_is_told_of_a_style_that_does_not_exist():
+    """``train --unseen-styles happy`` trains on chimpira and musical, as the shipped model did."""
+    names = ["dataset-1_walk_happy_001.bvh", "dataset-1_dash_chimpira_001.bvh", "dataset-2_run_elderly_015.bvh"]
+    clips = dataset.MotionSet(names, np.arange(4), np.zeros((3, 24, 3)), np.zeros((3, 3)),
+                              np.zeros((3, 24, 4)), np.zeros((3, 2, 3)), np.zeros((3, 2), bool))
+    training, validation = clips.split_validation(("happy",))
+    assert training.names == names[1:2] and validation["unseen_styles"].names == names[:1]
+    assert dataset.clip_styles(validation["unseen_styles"].names) == ["happy"]
+    with pytest.raises(InputError, match="no clips of the style.*happpy.*Name styles from: chimpira, happy"):
+        clips.split_validation(("happpy",))
 
 
 def test_wrist_acceleration_of_a_constant_acceleration_is_exact():

@@ -47,15 +47,22 @@ VALIDATION_SETS = ("unseen_styles", "seen_styles")
 _NAME = re.compile(r"(dataset-[12])_(.+)_([^_]+)_(\d+)\.bvh$")
 
 
-def validation_set(name: str) -> str | None:
-    """Which validation set a clip (by file name) belongs to, or None for a training clip."""
+def validation_set(name: str, unseen_styles: tuple[str, ...] = UNSEEN_STYLES_DATASET_1) -> str | None:
+    """Which validation set a clip (by file name) belongs to, or None for a training clip.
+    ``unseen_styles`` are the dataset-1 styles held out whole; a run that must compare with a
+    model trained on more styles holds out fewer (``train --unseen-styles happy``)."""
     match = _NAME.search(name)
     if match is None:
         return None
     dataset, _content, style, take = match.groups()
     if dataset == "dataset-1":
-        return "unseen_styles" if style in UNSEEN_STYLES_DATASET_1 else None
+        return "unseen_styles" if style in unseen_styles else None
     return "seen_styles" if take.endswith(VALIDATION_TAKE_DIGIT_DATASET_2) else None
+
+
+def clip_styles(names: list[str]) -> list[str]:
+    """The styles the clips (by file name) perform, sorted, so a summary says what a set held."""
+    return sorted({m.group(3) for m in map(_NAME.search, names) if m})
 
 
 def is_validation(name: str) -> bool:
@@ -118,14 +125,24 @@ class MotionSet:
             self.root[frames], self.quats[frames], self.wrist_acc[frames], self.contacts[frames],
         )
 
+    def dataset_1_styles(self) -> list[str]:
+        """The styles of dataset 1's clips, sorted: what ``--unseen-styles`` may name."""
+        return clip_styles([n for n in self.names if "dataset-1_" in n])
+
     def split(self) -> tuple[MotionSet, MotionSet]:
         """(training, validation) by the fixed rule of ``is_validation``."""
         val = np.array([is_validation(n) for n in self.names])
         return self.subset(np.flatnonzero(~val)), self.subset(np.flatnonzero(val))
 
-    def split_validation(self) -> tuple[MotionSet, dict[str, MotionSet]]:
-        """(training, each validation set by name, unseen styles first)."""
-        kinds = np.array([validation_set(n) or "" for n in self.names])
+    def split_validation(self, unseen_styles: tuple[str, ...] | None = None) -> tuple[MotionSet, dict[str, MotionSet]]:
+        """(training, each validation set by name, unseen styles first). Styles named here must
+        exist, or a typo would hold out nothing and choose the model on an empty set."""
+        missing = sorted(set(unseen_styles or ()) - set(self.dataset_1_styles()))
+        unseen_styles = unseen_styles or UNSEEN_STYLES_DATASET_1
+        if missing:
+            raise InputError("--unseen-styles", f"dataset 1 has no clips of the style(s) {', '.join(missing)}",
+                             f"Name styles from: {', '.join(self.dataset_1_styles())}")
+        kinds = np.array([validation_set(n, unseen_styles) or "" for n in self.names])
         return self.subset(np.flatnonzero(kinds == "")), {k: self.subset(np.flatnonzero(kinds == k)) for k in VALIDATION_SETS}
 
 

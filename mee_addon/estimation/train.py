@@ -25,7 +25,7 @@ from torch.nn import functional as F
 from .. import rotations_torch as rt
 from ..skeleton import SMPL_PARENTS
 from .checkpoint import save_checkpoint
-from .dataset import FPS, MotionSet
+from .dataset import FPS, MotionSet, clip_styles
 from .features import BODY_JOINTS, HEAD, input_features, targets_from_truth
 from .kinematics import forward_kinematics
 from .model import FEst, ModelConfig
@@ -339,14 +339,15 @@ def last_checkpoint_path(out: str | os.PathLike) -> Path:
 def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Recipe.steps, dual: bool = True,
                        two_stage: bool = True, archive: str | None = None, threads: int = 2,
                        augment: set[str] | None = None, dropout: float = DEFAULT_DROPOUT, weight_decay: float = Recipe.weight_decay,
-                       velocity_weight: float = Recipe.velocity_weight) -> dict:
-    """What ``python -m mee_addon train`` runs: the cached data, the fixed split, the recipe
-    with the named augmentations (all of them by default)."""
+                       velocity_weight: float = Recipe.velocity_weight, unseen_styles: tuple[str, ...] | None = None) -> dict:
+    """What ``python -m mee_addon train`` runs: the cached data, the split (dataset 1's
+    ``unseen_styles`` held out, the fixed three by default), the recipe with the named
+    augmentations (all of them by default)."""
     from . import dataset
 
     torch.set_num_threads(threads)
     data = dataset.load(archive or dataset.DEFAULT_ARCHIVE)
-    train_set, val_sets = data.split_validation()
+    train_set, val_sets = data.split_validation(unseen_styles)
     cfg = ModelConfig(dual=dual, two_stage=two_stage, dropout=dropout)
     recipe = recipe_with(set(AUGMENT_PARTS) if augment is None else augment, steps=steps, seed=seed,
                          weight_decay=weight_decay, velocity_weight=velocity_weight)
@@ -361,6 +362,7 @@ def _summary(cfg: ModelConfig, recipe: Recipe, minutes: float, params: int, step
         "chosen_by": next(iter(val_sets)), "val_window_mpjpe_cm": round(run["best"], 3),
         "train_seconds": round(time.perf_counter() - start, 1), "validation_history": run["history"],
         "train_clips": len(train_set.names), "train_frames": int(train_set.starts[-1]),
-        "validation_sets": {name: {"clips": len(v.names), "frames": int(v.starts[-1])} for name, v in val_sets.items()},
+        "validation_sets": {name: {"clips": len(v.names), "frames": int(v.starts[-1]), "styles": clip_styles(v.names)}
+                            for name, v in val_sets.items()},
         "torch": torch.__version__, "threads": torch.get_num_threads(),
     }
