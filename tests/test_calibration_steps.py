@@ -217,3 +217,34 @@ def test_only_the_slam_model_holding_the_placements_is_aligned():
     assert align.placement_model(track, marks) == 1
     kept = track.only_model(1)
     assert np.array_equal(kept.tracked, model == 1)
+
+
+def test_a_slam_model_that_restarted_mid_walk_joins_the_aligned_one(take, tmp_path):
+    """Tracking lost for 0.2 s mid-walk and restarted in coordinates of its own: the head walks
+    on where it went instead of holding its last pose."""
+    folder = copy_take(take["dir"], tmp_path / "take")
+    with np.load(folder / "camera.npz") as camera:
+        arrays = dict(camera)
+    start = float(take["npz"]["time_s"][int(take["npz"]["performance_start"])])
+    t = arrays["time_s"]
+    lost, restarted = (t > start + 0.9) & (t < start + 1.1), t >= start + 1.1
+    turn = Rotation.from_euler("zyx", [50, 5, -3], degrees=True).as_matrix()
+    arrays["status"] = np.where(lost, 0, arrays["status"]).astype(np.int8)
+    arrays["segment"] = np.where(lost, -1, np.where(restarted, 1, 0)).astype(np.int16)
+    arrays["p_wc"] = np.where(restarted[:, None], 1.7 * arrays["p_wc"] @ turn.T + [3.0, -1.0, 2.0], arrays["p_wc"])
+    arrays["R_wc"] = np.where(restarted[:, None, None], turn @ arrays["R_wc"], arrays["R_wc"])
+    np.savez(folder / "camera.npz", **arrays)
+    run_stage(folder, "calibrate")
+    calibration = json.loads((folder / "calibration.json").read_text())
+    [joined] = calibration["camera"]["other_models"]
+    assert joined["joined"] and joined["model"] == 1 and 0.1 < joined["gap_s"] < 0.3
+    assert "camera_track_joined" in [f["code"] for f in calibration["findings"]]
+    with np.load(folder / "calibrated.npz") as data:
+        head_pos, head_rot = data["head_pos"], data["head_rot"]
+    after = take["npz"]["time_s"] >= start + 1.1
+    assert after.sum() >= 20
+    unsplit_pos, unsplit_rot = take["npz"]["head_pos"][after], take["npz"]["head_rot"][after]
+    walked = np.linalg.norm(unsplit_pos[-1] - unsplit_pos[0])
+    assert walked > 0.3  # holding the last pose would be this far off at the end
+    assert np.linalg.norm(head_pos[after] - unsplit_pos, axis=1).max() < 0.1 * walked + 0.03
+    assert np.degrees(matrix_angle(head_rot[after], unsplit_rot)).max() < 1.0

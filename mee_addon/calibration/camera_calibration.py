@@ -22,6 +22,7 @@ from ..take import Board, CameraRig
 from . import camera_alignment as align
 from . import checks
 from .grav_axes import GravAxes
+from .model_bridge import join_models
 from .segment_ranges import Segment
 
 
@@ -80,19 +81,21 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     camera_in_head = CAMERA_IN_HEAD if rig.camera_in_head_m is None else rig.camera_in_head_m
     targets = align.mark_targets(board.camera_marks_m, board.height_m, above)
     marks = [segments[name] for name in MARKS]
-    track = align.load_camera_track(camera_npz)
-    model = align.placement_model(track, marks)
-    track = track.only_model(model)
-    performance = times >= performance_start / fps
-    findings = checks.camera_coverage(np.interp(times[performance], track.time_s, track.tracked.astype(float)) > 0.5)
-    places = align.placements(track, marks)
+    every_model = align.load_camera_track(camera_npz)
+    model = align.placement_model(every_model, marks)
+    places = align.placements(every_model.only_model(model), marks)
     order, best_cost, protocol_cost = align.placement_order(places, targets)
-    out_of_order = checks.placement_order(order, best_cost, protocol_cost)
-    findings += out_of_order
-    used = order if out_of_order else tuple(range(len(MARKS)))
+    findings = checks.placement_order(order, best_cost, protocol_cost)
+    used = order if findings else tuple(range(len(MARKS)))
     world_from_slam, errors = align.fit_similarity(places, targets[list(used)])
     plot = AlignmentPlot([p.p_wc for p in places], [world_from_slam.points(p.p_wc) for p in places], targets,
                          [mark + 1 for mark in used])
+    track, bridges = join_models(every_model, model, telemetry.gyro, world_from_slam.scale)
+    track = track.only_model(model)
+    bridges = [bridge.to_json() for bridge in bridges]
+    performance = times >= performance_start / fps
+    findings += checks.camera_coverage(np.interp(times[performance], track.time_s, track.tracked.astype(float)) > 0.5)
+    findings += checks.joined_models(bridges)
     R_slam, p_slam = align.track_at(track, times)
     tracked = np.interp(times, track.time_s, track.tracked.astype(float)) > 0.5
     grav = camera_gravity(telemetry, axes, camera_npz)
@@ -108,7 +111,7 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     head_rot, head_pos = align.head_poses(R_wc, p_wc, R_head_cam, camera_in_head)
     summary = {"source": "camera.npz", "slam_model": model, "world_from_slam": world_from_slam.to_json(), "h0_m": board.height_m,
                "placement_order": [mark + 1 for mark in used], "placement_errors_cm": (100 * errors).round(2).tolist(),
-               "T_head_cam": {"R": R_head_cam.tolist(), "t": camera_in_head.tolist()}}
+               "T_head_cam": {"R": R_head_cam.tolist(), "t": camera_in_head.tolist()}, "other_models": bridges}
     if grav is not None and tracked.any():
         summary["vertical_vs_grav"], grav_findings = checks.vertical_against_gravity(R_wc, grav, tracked)
         summary["vertical_vs_grav"]["levelled_by_grav"] = levelled

@@ -127,6 +127,18 @@ def camera_coverage(aligned: np.ndarray) -> list[Finding]:
                     "room seen during the protocol")]
 
 
+def joined_models(bridges: list[dict]) -> list[Finding]:
+    """``bridges``: ``model_bridge.Bridge.to_json`` of each SLAM model joined to the aligned one."""
+    joined = [b for b in bridges if b["joined"]]
+    if not joined:
+        return []
+    spans = ", ".join(f"{b['first_s']:.1f}-{b['last_s']:.1f} s (gap {b['gap_s']:.2f} s, {b['speed_ms']:.1f} m/s)" for b in joined)
+    return [Finding("camera_track_joined", "warning",
+                    f"camera tracking lost the board's map and restarted; the frames at {spans} were joined to it by "
+                    "the camera's gyro and the head keeping its speed across the gap. Their head positions drift "
+                    "by as much as the speed changed there: check the walk's path in the viewport")]
+
+
 def low_confidence(segments: dict[str, Segment], threshold: float = 0.5) -> list[Finding]:
     return [Finding("low_confidence", "warning",
                     f"the {name} segment ({s.start:.1f}-{s.end:.1f} s) was found with confidence {s.confidence:.2f}; "

@@ -1,0 +1,181 @@
+"""SLAM models that share no keyframe with the aligned one, joined to it across their gap.
+
+Where the camera loses track (a turn towards a plain facade), COLMAP starts a new model in
+coordinates of its own, and only the model holding the board placements is aligned: the
+frames of the others used to get the head pose of their nearest aligned neighbour, so a
+walk that lost the camera half-way froze in place. A short gap can be crossed with what the
+camera itself measured and one assumption about the walk:
+
+- rotation: the camera's gyro, its bias measured against the aligned track beside the gap,
+  integrated over the gap, carries the last aligned orientation to the new model's first
+  frames;
+- scale and offset: the head keeps its speed across the gap. The new model's speed over
+  its first step (in its own units) against the aligned one's over its last step gives
+  the scale, and the aligned position carried over the gap at the mean of the two
+  velocities gives the offset.
+
+The speed assumption is the weak part: a performer who slows down in the gap scales the
+new model by as much. So a bridged model is reported with its gap and speeds, and the
+aligned model's own frames are never changed. Models are joined nearest gap first, so a
+chain of them joins one by one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..capture.video import TelemetryStream
+from .camera_alignment import CameraTrack
+
+#: The longest gap crossed (seconds): beyond it the walk's speed and the gyro both drift too far.
+MAX_GAP_S = 2.0
+#: Seconds of track on each side over which the speeds are measured: one step of a walk,
+#: which evens out the head's surge within a step and is short enough to follow a walk
+#: that speeds up or slows down (a second-long window, on a take that sped up from 0.5 to
+#: 1.2 m/s across it, scaled the new model 25 % short).
+SPEED_WINDOW_S = 0.5
+#: Below this head speed (metres per second, aligned side) the speed says nothing about scale.
+MIN_SPEED_MS = 0.3
+#: Seconds of aligned track against which the gyro's bias is measured.
+BIAS_WINDOW_S = 2.0
+#: Frames of the new model whose gyro-carried orientations fix its rotation.
+ROTATION_FRAMES = 10
+
+
+@dataclass(frozen=True)
+class Bridge:
+    """How one model was joined, or why it was not (``reason`` set, the rest unused)."""
+
+    model: int
+    first_s: float
+    last_s: float
+    gap_s: float
+    speed_ms: float = 0.0  # the aligned side's speed, metres per second
+    turn_deg: float = 0.0  # the walk's change of direction across the gap
+    reason: str | None = None
+
+    def to_json(self) -> dict:
+        out = {"model": self.model, "first_s": round(self.first_s, 3), "last_s": round(self.last_s, 3),
+               "gap_s": round(self.gap_s, 3) if np.isfinite(self.gap_s) else None}
+        if self.reason is not None:
+            return {**out, "joined": False, "reason": self.reason}
+        return {**out, "joined": True, "speed_ms": round(self.speed_ms, 3), "turn_deg": round(self.turn_deg, 1)}
+
+
+def gyro_rotation(gyro: TelemetryStream, start_s: float, end_s: float, bias: np.ndarray | None = None) -> np.ndarray:
+    """The camera's rotation from ``start_s`` to ``end_s`` (camera axes, either order of the
+    times), the rates less ``bias``: ``R_wc(end) = R_wc(start) @ result``."""
+    lo, hi = sorted((start_s, end_s))
+    inside = (gyro.time_s > lo) & (gyro.time_s < hi)
+    times = np.concatenate([[lo], gyro.time_s[inside], [hi]])
+    rates = np.stack([np.interp(times, gyro.time_s, gyro.values[:, k]) for k in range(3)], axis=1)
+    rates = rates - (0.0 if bias is None else bias)
+    steps = 0.5 * (rates[1:] + rates[:-1]) * np.diff(times)[:, None]
+    turn = Rotation.identity()
+    for step in steps:
+        turn = turn * Rotation.from_rotvec(step)
+    matrix = turn.as_matrix()
+    return matrix if end_s >= start_s else matrix.T
+
+
+def gyro_bias(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, anchor_s: float) -> np.ndarray:
+    """The gyro's bias (rad/s, camera axes): its mean rate less the tracked rotations' rate
+    between consecutive frames within BIAS_WINDOW_S of ``anchor_s``; zero with under 10 pairs."""
+    pairs = np.flatnonzero((np.abs(times[:-1] - anchor_s) <= BIAS_WINDOW_S) & (np.abs(times[1:] - anchor_s) <= BIAS_WINDOW_S)
+                           & (np.diff(times) < 0.1))
+    if len(pairs) < 10:
+        return np.zeros(3)
+    tracked = Rotation.from_matrix(np.einsum("nji,njk->nik", R_wc[pairs], R_wc[pairs + 1])).as_rotvec()
+    measured = np.array([Rotation.from_matrix(gyro_rotation(gyro, times[n], times[n + 1])).as_rotvec() for n in pairs])
+    return (measured - tracked).sum(axis=0) / (times[pairs + 1] - times[pairs]).sum()
+
+
+def _velocity(times: np.ndarray, positions: np.ndarray, start_s: float, end_s: float) -> np.ndarray | None:
+    """Mean velocity between the tracked samples nearest ``start_s`` and ``end_s``, None if
+    the samples do not span most of that window."""
+    inside = (times >= start_s - 1e-9) & (times <= end_s + 1e-9)
+    if inside.sum() < 2:
+        return None
+    t, p = times[inside], positions[inside]
+    if t[-1] - t[0] < 0.75 * (end_s - start_s):
+        return None
+    return (p[-1] - p[0]) / (t[-1] - t[0])
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    cosine = float(a @ b / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-12))
+    return float(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
+
+
+def _join(track: CameraTrack, main: int, model: int, gyro: TelemetryStream, metres_per_unit: float,
+          ) -> tuple[CameraTrack, Bridge]:
+    joined = track.tracked & (track.segment == main)
+    frames = np.flatnonzero(track.tracked & (track.segment == model))
+    first, last = frames[0], frames[-1]
+    before, after = np.flatnonzero(joined[:first]), last + 1 + np.flatnonzero(joined[last + 1:])
+    t = track.time_s
+    gaps = {"after": t[first] - t[before[-1]] if len(before) else np.inf,
+            "before": t[after[0]] - t[last] if len(after) else np.inf}
+    side = min(gaps, key=gaps.get)
+    report = dict(model=model, first_s=float(t[first]), last_s=float(t[last]), gap_s=float(gaps[side]))
+    if np.isin(np.flatnonzero(joined), np.arange(first, last + 1)).any():
+        return track, Bridge(**report, reason="its frames interleave with the aligned model's")
+    if gaps[side] > MAX_GAP_S:
+        return track, Bridge(**report, reason=f"the gap is longer than {MAX_GAP_S:g} s")
+    # ``anchor``: the aligned frame next to the gap; ``edge``: the new model's frame across it.
+    anchor, edge, sign = (before[-1], first, 1.0) if side == "after" else (after[0], last, -1.0)
+    ours = track.tracked & (track.segment == model)
+    near = frames[:ROTATION_FRAMES] if side == "after" else frames[-ROTATION_FRAMES:]
+    bias = gyro_bias(gyro, t[joined], track.R_wc[joined], t[anchor])
+    carried = [track.R_wc[anchor] @ gyro_rotation(gyro, t[anchor], t[n], bias) for n in near]
+    R = Rotation.from_matrix(np.array([c @ track.R_wc[n].T for c, n in zip(carried, near, strict=True)])).mean().as_matrix()
+    window = sign * SPEED_WINDOW_S
+    v_main = _velocity(t[joined], track.p_wc[joined], *sorted((t[anchor] - window, t[anchor])))
+    v_model = _velocity(t[ours], track.p_wc[ours] @ R.T, *sorted((t[edge], t[edge] + window)))
+    if v_main is None or v_model is None:
+        return track, Bridge(**report, reason=f"less than {SPEED_WINDOW_S:g} s of track on a side of the gap")
+    speed = float(np.linalg.norm(v_main)) * metres_per_unit
+    if speed < MIN_SPEED_MS or np.linalg.norm(v_model) < 1e-9:
+        return track, Bridge(**report, reason=f"the head moved slower than {MIN_SPEED_MS:g} m/s before the gap")
+    scale = float(np.linalg.norm(v_main) / np.linalg.norm(v_model))
+    # Across the gap at the mean of the two sides' velocities: a walk that turned in the gap
+    # (the likely reason it was lost) lands between the two headings, not along the first.
+    offset = track.p_wc[anchor] + 0.5 * (v_main + scale * v_model) * (t[edge] - t[anchor]) - scale * R @ track.p_wc[edge]
+    moved = track.segment == model
+    p_wc, R_wc, segment = track.p_wc.copy(), track.R_wc.copy(), track.segment.copy()
+    p_wc[moved] = scale * track.p_wc[moved] @ R.T + offset
+    R_wc[moved] = R @ track.R_wc[moved]
+    segment[moved] = main
+    bridge = Bridge(**report, speed_ms=speed, turn_deg=_angle_deg(v_main, v_model * scale))
+    return dataclasses.replace(track, p_wc=p_wc, R_wc=R_wc, segment=segment), bridge
+
+
+def join_models(track: CameraTrack, main: int, gyro: TelemetryStream | None, metres_per_unit: float,
+                ) -> tuple[CameraTrack, list[Bridge]]:
+    """The track with every model that can be joined moved into ``main``'s coordinates and
+    numbered ``main``, and what was done with each other model. ``metres_per_unit`` is the
+    aligned model's scale, for the speed bound; without a gyro nothing is joined."""
+    others = sorted(set(track.segment[track.tracked].tolist()) - {main})
+    if gyro is None:
+        return track, [Bridge(m, *_span(track, m), gap_s=np.nan, reason="the video has no camera gyro") for m in others]
+    bridges: list[Bridge] = []
+    while others:
+        tries = [_join(track, main, m, gyro, metres_per_unit) for m in others]
+        joined = [(i, b) for i, (_, b) in enumerate(tries) if b.reason is None]
+        if not joined:
+            bridges += [b for _, b in tries]
+            break
+        i, bridge = min(joined, key=lambda pair: pair[1].gap_s)
+        track = tries[i][0]
+        bridges.append(bridge)
+        others.remove(bridge.model)
+    return track, sorted(bridges, key=lambda b: b.first_s)
+
+
+def _span(track: CameraTrack, model: int) -> tuple[float, float]:
+    times = track.time_s[track.tracked & (track.segment == model)]
+    return float(times[0]), float(times[-1])
