@@ -32,7 +32,7 @@ DEFAULT_CLIPS = (TESTS_DATA / "dataset-1_walk_happy_002.bvh", TESTS_DATA / "data
 CAMERAS = {"wide+gopro": ("wide", "gopro"), "pinhole": ("pinhole", "none")}
 COLUMNS = ("clip", "seed", "camera", "slam_registered_fraction", "slam_rot_err_deg", "slam_pos_err_cm", "head_rot_err_deg",
            "head_pos_err_cm", "sync_err_ms", "mpjpe_cm", "mpjpe_minus_pinhole_cm", "perf_head_tracked_fraction",
-           "mpjpe_head_tracked_cm", "slam_s")
+           "mpjpe_head_tracked_cm", "perf_head_joined_fraction", "mpjpe_head_joined_cm", "slam_s")
 
 
 def one_take(clip: Path, seed: int, camera: str, out: Path, stabilisation: str) -> dict:
@@ -59,10 +59,11 @@ def main() -> None:
     parser.add_argument("--clips", nargs="*", type=Path, default=list(DEFAULT_CLIPS))
     parser.add_argument("--seeds", nargs="*", type=int, default=[1])
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--cameras", nargs="*", choices=list(CAMERAS), default=list(CAMERAS))
     parser.add_argument("--stabilisation", choices=stabilise.MODES, default="hypersmooth-off")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    work = [(clip, seed, camera) for clip in args.clips for seed in args.seeds for camera in CAMERAS]
+    work = [(clip, seed, camera) for clip in args.clips for seed in args.seeds for camera in args.cameras]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(one_take, *zip(*work, strict=True), [args.out] * len(work), [args.stabilisation] * len(work)))
     pinhole = {(r["clip"], r["seed"]): r.get("mpjpe_cm") for r in rows if r["camera"] == "pinhole"}

@@ -1,6 +1,7 @@
 """``eval`` splits the performance's MPJPE by whether the head camera had a pose in the model
 calibration aligned: a take that loses its camera facing a plain wall is read for what it is."""
 
+import json
 import shutil
 
 import numpy as np
@@ -53,6 +54,19 @@ def test_a_fully_tracked_performance_has_one_figure_and_a_lost_half_splits_it(ta
 
     _rewrite_camera(tmp_path, another_model)
     assert evaluate_head_tracked(tmp_path, gt, "est") == split
+
+    # Calibration joined that model to the aligned one: its frames are scored on their own too.
+    calibration = json.loads((tmp_path / "calibration.json").read_text())
+    calibration["camera"]["other_models"] = [{"model": int(camera_segment(tmp_path)[half]), "joined": True}]
+    (tmp_path / "calibration.json").write_text(json.dumps(calibration))
+    joined = evaluate_head_tracked(tmp_path, gt, "est")
+    assert joined["perf_head_joined_fraction"] == pytest.approx(1 - tracked)
+    assert joined["mpjpe_head_joined_cm"] == pytest.approx(split["mpjpe_head_lost_cm"])
+
+
+def camera_segment(folder):
+    with np.load(folder / "camera.npz") as data:
+        return data["segment"]
 
 
 def test_nothing_is_said_before_the_calibration(take_at_60, tmp_path):
