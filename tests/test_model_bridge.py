@@ -77,16 +77,33 @@ def test_a_model_after_the_gap_joins_the_aligned_one_where_the_walk_went():
     np.testing.assert_array_equal(joined.p_wc[:120], track.p_wc[:120])  # the aligned model is untouched
 
 
-def test_a_model_before_the_aligned_one_joins_backwards_and_a_chain_joins_link_by_link():
-    models = np.r_[np.full(90, 2), np.zeros(90, int), np.ones(90, int)]
-    track, _, p_true = split_track(270, slice(85, 95), np.where(models == 2, 1, models), scale=2.0, turn_deg=-40.0,
-                                   shift=np.array([1.0, 1.0, 0.0]))
-    track = CameraTrack(track.time_s, track.R_wc, track.p_wc, track.status, track.K,
-                        np.where(track.status > 0, models, -1))  # the first 90 frames are a third model, same offset
-    joined, bridges = join_models(track, 0, camera_gyro(10.0), metres_per_unit=1.0)
-    assert [b.model for b in bridges] == [2, 1] and all(b.reason is None for b in bridges)
-    before = np.arange(0, 85)
-    assert np.linalg.norm(joined.p_wc[before] - p_true[before], axis=1).max() < 0.15
+def test_a_model_before_the_aligned_one_joins_backwards():
+    models = np.r_[np.ones(120, int), np.zeros(120, int)]
+    track, R_true, p_true = split_track(240, slice(110, 125), models, scale=2.0, turn_deg=-40.0,
+                                        shift=np.array([1.0, 1.0, 0.0]))
+    joined, [bridge] = join_models(track, 0, camera_gyro(8.0), metres_per_unit=1.0)
+    assert bridge.reason is None and bridge.main_from_model.scale == pytest.approx(2.0, rel=0.03)
+    before = np.arange(0, 110)
+    assert np.linalg.norm(joined.p_wc[before] - p_true[before], axis=1).max() < 0.05
+    assert np.degrees(matrix_angle(joined.R_wc[before], R_true[before])).max() < 0.2
+
+
+def test_a_chain_of_restarts_joins_link_by_link():
+    """The third model meets only the second: it joins once the second has."""
+    t = np.arange(330) / FPS
+    R_true, p_true = walk_orientation(t), walk_position(t)
+    models = np.r_[np.zeros(110, int), np.ones(110, int), np.full(110, 2)]
+    status = np.full(330, 2)
+    status[[105, 106, 107, 108, 109, 215, 216, 217, 218, 219]] = 0
+    R_wc, p_wc = R_true.copy(), p_true.copy()
+    for model, (scale, turn, shift) in {1: (0.5, 30.0, [2.0, 0.0, 0.0]), 2: (3.0, -80.0, [0.0, -5.0, 1.0])}.items():
+        R_off, mine = Rotation.from_euler("z", turn, degrees=True).as_matrix(), models == model
+        R_wc[mine], p_wc[mine] = R_off.T @ R_true[mine], (p_true[mine] - shift) @ R_off / scale
+    track = CameraTrack(t, R_wc, p_wc, status, np.eye(3), np.where(status > 0, models, -1))
+    joined, bridges = join_models(track, 0, camera_gyro(12.0), metres_per_unit=1.0)
+    assert [(b.model, b.reason) for b in bridges] == [(1, None), (2, None)]
+    assert (joined.segment[status > 0] == 0).all()
+    assert np.linalg.norm(joined.p_wc[220:] - p_true[220:], axis=1).max() < 0.08
 
 
 def test_what_cannot_be_crossed_stays_apart_with_the_reason():
@@ -102,6 +119,43 @@ def test_what_cannot_be_crossed_stays_apart_with_the_reason():
     still = CameraTrack(track.time_s, track.R_wc, np.zeros_like(track.p_wc), track.status, track.K, track.segment)
     _, bridges = join_models(still, 0, camera_gyro(8.0), metres_per_unit=1.0)
     assert "slower than 0.3 m/s" in bridges[0].reason
+    ended = camera_gyro(8.0)
+    ended = TelemetryStream("GYRO", ended.time_s[:700], ended.values[:700], "rad/s", None, "ZXY", "camera")  # to 3.5 s
+    _, bridges = join_models(track, 0, ended, metres_per_unit=1.0)
+    assert bridges[0].reason == "the camera gyro has no readings (or unreadable ones) across the gap"
+    broken = camera_gyro(8.0)
+    broken.values[850] = np.nan
+    _, bridges = join_models(track, 0, broken, metres_per_unit=1.0)
+    assert bridges[0].reason == "the camera gyro has no readings (or unreadable ones) across the gap"
+
+
+def test_a_model_in_a_gap_of_the_aligned_one_is_left_to_interpolation():
+    models = np.r_[np.zeros(100, int), np.ones(40, int), np.zeros(100, int)]
+    track, _, _ = split_track(240, slice(95, 100), models, 1.0, 10.0, np.zeros(3))
+    joined, [bridge] = join_models(track, 0, camera_gyro(8.0), metres_per_unit=1.0)
+    assert bridge.reason == "the aligned model resumes after it, so its gap is interpolated across"
+    assert joined is track
+
+
+def stopped_after_the_gap(slowdown: float, frames: int) -> CameraTrack:
+    """The split walk whose head, for ``frames`` frames after the gap, moves ``slowdown``
+    times as fast with SLAM's noise added, then walks on from there."""
+    models = np.r_[np.zeros(120, int), np.ones(120, int)]
+    track, _, _ = split_track(240, slice(120, 130), models, 1.0, 10.0, np.zeros(3))
+    p_wc, pause = track.p_wc.copy(), slice(130, 130 + frames)
+    p_wc[pause] = track.p_wc[130] + slowdown * (track.p_wc[pause] - track.p_wc[130])
+    p_wc[pause] += np.random.default_rng(0).normal(0, 1e-3, (frames, 3))
+    p_wc[130 + frames:] += p_wc[129 + frames] - track.p_wc[129 + frames]
+    return CameraTrack(track.time_s, track.R_wc, p_wc, track.status, track.K, track.segment)
+
+
+def test_a_walk_that_stops_in_the_gap_is_not_scaled_up_to_the_walks_speed():
+    """Speed continuity would scale a standing head's SLAM jitter up to a walk, and a crawl
+    after the gap up to a sprint once the walk goes on."""
+    _, [bridge] = join_models(stopped_after_the_gap(0.0, 110), 0, camera_gyro(8.0), metres_per_unit=1.0)
+    assert bridge.reason == "the head did not move steadily one way after the gap"
+    _, [bridge] = join_models(stopped_after_the_gap(0.05, 20), 0, camera_gyro(8.0), metres_per_unit=1.0)
+    assert bridge.reason is not None and bridge.reason.startswith("joined, the head would move at")
 
 
 def test_the_gyros_bias_is_measured_against_the_aligned_track_before_it_carries_the_camera():

@@ -15,9 +15,13 @@ camera itself measured and one assumption about the walk:
   velocities gives the offset.
 
 The speed assumption is the weak part: a performer who slows down in the gap scales the
-new model by as much. So a bridged model is reported with its gap and speeds, and the
-aligned model's own frames are never changed. Models are joined nearest gap first, so a
-chain of them joins one by one.
+new model by as much, and the speed is the camera's, which a head turn changes by its lever
+arm on the head (about 0.1 m/s per rad/s). So a joined model is reported with its gap,
+speed and transform, one that would make the head outrun a sprinter is refused, and the
+aligned model's own frames are never changed. Only tails are joined (models before the
+aligned track's first frame or after its last): a model in a gap of the aligned one is
+interpolated across as before. Models are joined nearest gap first, so a chain of them
+joins one by one.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..capture.video import TelemetryStream
+from ..similarity import Similarity
 from .camera_alignment import CameraTrack
 
 #: The longest gap crossed (seconds): beyond it the walk's speed and the gyro both drift too far.
@@ -40,6 +45,11 @@ MAX_GAP_S = 2.0
 SPEED_WINDOW_S = 0.5
 #: Below this head speed (metres per second, aligned side) the speed says nothing about scale.
 MIN_SPEED_MS = 0.3
+#: No head moves faster than this (metres per second, over SPEED_WINDOW_S): a joined model
+#: that would is refused, as its scale came from a walk that stopped in the gap.
+MAX_SPEED_MS = 6.0
+#: A walk's path over SPEED_WINDOW_S is this straight or more (distance over path length).
+MIN_STRAIGHTNESS = 0.6
 #: Seconds of aligned track against which the gyro's bias is measured.
 BIAS_WINDOW_S = 2.0
 #: Frames of the new model whose gyro-carried orientations fix its rotation.
@@ -57,13 +67,15 @@ class Bridge:
     speed_ms: float = 0.0  # the aligned side's speed, metres per second
     turn_deg: float = 0.0  # the walk's change of direction across the gap
     reason: str | None = None
+    main_from_model: Similarity | None = None  # aligned model's coordinates from the joined one's
 
     def to_json(self) -> dict:
         out = {"model": self.model, "first_s": round(self.first_s, 3), "last_s": round(self.last_s, 3),
                "gap_s": round(self.gap_s, 3) if np.isfinite(self.gap_s) else None}
         if self.reason is not None:
             return {**out, "joined": False, "reason": self.reason}
-        return {**out, "joined": True, "speed_ms": round(self.speed_ms, 3), "turn_deg": round(self.turn_deg, 1)}
+        return {**out, "joined": True, "speed_ms": round(self.speed_ms, 3), "turn_deg": round(self.turn_deg, 1),
+                "main_from_model": self.main_from_model.to_json()}
 
 
 def gyro_rotation(gyro: TelemetryStream, start_s: float, end_s: float, bias: np.ndarray | None = None) -> np.ndarray:
@@ -122,14 +134,19 @@ def _join(track: CameraTrack, main: int, model: int, gyro: TelemetryStream, metr
             "before": t[after[0]] - t[last] if len(after) else np.inf}
     side = min(gaps, key=gaps.get)
     report = dict(model=model, first_s=float(t[first]), last_s=float(t[last]), gap_s=float(gaps[side]))
-    if np.isin(np.flatnonzero(joined), np.arange(first, last + 1)).any():
-        return track, Bridge(**report, reason="its frames interleave with the aligned model's")
+    if len(before) and len(after):
+        # Joined from one side, its far end would not meet the aligned track where it resumes;
+        # the aligned poses on both sides are interpolated across it instead, as before.
+        return track, Bridge(**report, reason="the aligned model resumes after it, so its gap is interpolated across")
     if gaps[side] > MAX_GAP_S:
         return track, Bridge(**report, reason=f"the gap is longer than {MAX_GAP_S:g} s")
     # ``anchor``: the aligned frame next to the gap; ``edge``: the new model's frame across it.
     anchor, edge, sign = (before[-1], first, 1.0) if side == "after" else (after[0], last, -1.0)
     ours = track.tracked & (track.segment == model)
     near = frames[:ROTATION_FRAMES] if side == "after" else frames[-ROTATION_FRAMES:]
+    needed = (t[anchor] - sign * BIAS_WINDOW_S, t[anchor], *t[near])
+    if not _gyro_covers(gyro, min(needed), max(needed)):
+        return track, Bridge(**report, reason="the camera gyro has no readings (or unreadable ones) across the gap")
     bias = gyro_bias(gyro, t[joined], track.R_wc[joined], t[anchor])
     carried = [track.R_wc[anchor] @ gyro_rotation(gyro, t[anchor], t[n], bias) for n in near]
     R = Rotation.from_matrix(np.array([c @ track.R_wc[n].T for c, n in zip(carried, near, strict=True)])).mean().as_matrix()
@@ -139,8 +156,12 @@ def _join(track: CameraTrack, main: int, model: int, gyro: TelemetryStream, metr
     if v_main is None or v_model is None:
         return track, Bridge(**report, reason=f"less than {SPEED_WINDOW_S:g} s of track on a side of the gap")
     speed = float(np.linalg.norm(v_main)) * metres_per_unit
-    if speed < MIN_SPEED_MS or np.linalg.norm(v_model) < 1e-9:
+    if speed < MIN_SPEED_MS:
         return track, Bridge(**report, reason=f"the head moved slower than {MIN_SPEED_MS:g} m/s before the gap")
+    if _straightness(t[ours], track.p_wc[ours], *sorted((t[edge], t[edge] + window))) < MIN_STRAIGHTNESS:
+        # Its units are unknown, so whether it moves is read from its path's shape: a walk goes
+        # one way, a standing head's SLAM jitter every way.
+        return track, Bridge(**report, reason="the head did not move steadily one way after the gap")
     scale = float(np.linalg.norm(v_main) / np.linalg.norm(v_model))
     # Across the gap at the mean of the two sides' velocities: a walk that turned in the gap
     # (the likely reason it was lost) lands between the two headings, not along the first.
@@ -148,10 +169,45 @@ def _join(track: CameraTrack, main: int, model: int, gyro: TelemetryStream, metr
     moved = track.segment == model
     p_wc, R_wc, segment = track.p_wc.copy(), track.R_wc.copy(), track.segment.copy()
     p_wc[moved] = scale * track.p_wc[moved] @ R.T + offset
+    fastest = _fastest_ms(t[ours], p_wc[ours]) * metres_per_unit
+    if fastest > MAX_SPEED_MS:
+        # The performer slowed down or stopped across the gap, and the speeds' ratio blew the scale up.
+        return track, Bridge(**report, reason=f"joined, the head would move at {fastest:.0f} m/s")
     R_wc[moved] = R @ track.R_wc[moved]
     segment[moved] = main
-    bridge = Bridge(**report, speed_ms=speed, turn_deg=_angle_deg(v_main, v_model * scale))
+    bridge = Bridge(**report, speed_ms=speed, turn_deg=_angle_deg(v_main, v_model * scale),
+                    main_from_model=Similarity(scale, R, offset))
     return dataclasses.replace(track, p_wc=p_wc, R_wc=R_wc, segment=segment), bridge
+
+
+def _straightness(times: np.ndarray, positions: np.ndarray, start_s: float, end_s: float) -> float:
+    """Distance over path length between ``start_s`` and ``end_s``, the path sampled every
+    0.1 s: about 1 for a walk (the head sways a little), far less for a head standing still."""
+    inside = np.flatnonzero((times >= start_s - 1e-9) & (times <= end_s + 1e-9))
+    if len(inside) < 2:
+        return 0.0
+    samples = inside[np.unique(np.searchsorted(times[inside], np.arange(times[inside[0]], times[inside[-1]], 0.1)))]
+    path = np.concatenate([positions[samples], positions[inside[-1:]]])
+    length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
+    return float(np.linalg.norm(path[-1] - path[0]) / length) if length > 0 else 0.0
+
+
+def _gyro_covers(gyro: TelemetryStream, start_s: float, end_s: float) -> bool:
+    """Whether the gyro has finite readings from ``start_s`` to ``end_s``, none missing for long."""
+    inside = (gyro.time_s >= start_s) & (gyro.time_s <= end_s)
+    times = np.concatenate([[start_s], gyro.time_s[inside], [end_s]])
+    return bool(np.isfinite(gyro.values[inside]).all() and np.diff(times).max(initial=0.0) < 0.1
+                and gyro.time_s[0] <= start_s + 0.05 and gyro.time_s[-1] >= end_s - 0.05)
+
+
+def _fastest_ms(times: np.ndarray, positions: np.ndarray) -> float:
+    """The highest speed over SPEED_WINDOW_S anywhere in a track (its units per second)."""
+    ends = np.searchsorted(times, times + SPEED_WINDOW_S)
+    ok = ends < len(times)
+    if not ok.any():
+        return 0.0
+    span = times[ends[ok]] - times[ok]
+    return float((np.linalg.norm(positions[ends[ok]] - positions[ok], axis=1) / np.maximum(span, 1e-9)).max())
 
 
 def join_models(track: CameraTrack, main: int, gyro: TelemetryStream | None, metres_per_unit: float,
