@@ -1,11 +1,13 @@
-"""SLAM models that share nothing with the aligned one, joined across their gap by the camera's
-gyro and the walk's speed (``calibration.model_bridge``)."""
+"""The head where camera tracking broke off: SLAM models that share nothing with the aligned one,
+joined across their gap by the camera's gyro and the walk's speed (``calibration.model_bridge``),
+and the frames lost at the track's end carried on by the gyro (``calibration.lost_ends``)."""
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from mee_addon.calibration.camera_alignment import CameraTrack
+from mee_addon.calibration.camera_alignment import CameraTrack, track_at
+from mee_addon.calibration.lost_ends import MAX_CARRY_S, carry_lost_end
 from mee_addon.calibration.model_bridge import MAX_GAP_S, gyro_rotation, join_models
 from mee_addon.capture.video import TelemetryStream
 from mee_addon.rotations import matrix_angle
@@ -167,3 +169,23 @@ def test_the_gyros_bias_is_measured_against_the_aligned_track_before_it_carries_
     assert bridges[0].reason is None
     # Uncorrected, 0.017 rad/s over 1.8 s is 1.8 degrees.
     assert np.degrees(matrix_angle(joined.R_wc[174:], R_true[174:])).max() < 0.3
+
+
+def test_frames_lost_at_the_end_go_on_at_the_last_steps_velocity_then_hold():
+    t = np.arange(240) / FPS
+    R_true, p_true = walk_orientation(t), walk_position(t)
+    status = np.where(t < 5.0, 2, 0)
+    track = CameraTrack(t, R_true, p_true, status, np.eye(3), np.where(status > 0, 0, -1))
+    held_R, held_p = track_at(track, t)
+    R, p, carried = carry_lost_end(track, t, held_R, held_p, camera_gyro(8.0))
+    end = t[status > 0][-1]
+    assert carried == {"from_s": 5.0, "to_s": round(end + MAX_CARRY_S, 3)}
+    lost = (t > end) & (t <= end + MAX_CARRY_S + 1e-9)
+    assert np.degrees(matrix_angle(R[lost], R_true[lost])).max() < 0.1
+    # Held, the head would be 1.9 m behind after 1.5 s; carried, the curve's bend is what is left.
+    assert np.linalg.norm(held_p[lost] - p_true[lost], axis=1).max() > 1.8
+    assert np.linalg.norm(p[lost] - p_true[lost], axis=1).max() < 0.25
+    beyond = t > end + MAX_CARRY_S + 1e-9
+    np.testing.assert_array_equal(p[beyond], np.broadcast_to(p[lost][-1], p[beyond].shape))
+    np.testing.assert_array_equal(p[t <= end], held_p[t <= end])
+    assert carry_lost_end(track, t, held_R, held_p, None)[2] is None

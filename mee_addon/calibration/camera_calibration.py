@@ -22,6 +22,7 @@ from ..take import Board, CameraRig
 from . import camera_alignment as align
 from . import checks
 from .grav_axes import GravAxes
+from .lost_ends import carry_lost_end
 from .model_bridge import join_models
 from .segment_ranges import Segment
 
@@ -96,7 +97,7 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     performance = times >= performance_start / fps
     findings += checks.camera_coverage(np.interp(times[performance], track.time_s, track.tracked.astype(float)) > 0.5)
     findings += checks.joined_models(bridges)
-    R_slam, p_slam = align.track_at(track, times)
+    R_slam, p_slam, carried = carry_lost_end(track, times, *align.track_at(track, times), telemetry.gyro)
     tracked = np.interp(times, track.time_s, track.tracked.astype(float)) > 0.5
     grav = camera_gravity(telemetry, axes, camera_npz)
     in_still = segments["still"].contains(times, 0.5)
@@ -111,7 +112,8 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     head_rot, head_pos = align.head_poses(R_wc, p_wc, R_head_cam, camera_in_head)
     summary = {"source": "camera.npz", "slam_model": model, "world_from_slam": world_from_slam.to_json(), "h0_m": board.height_m,
                "placement_order": [mark + 1 for mark in used], "placement_errors_cm": (100 * errors).round(2).tolist(),
-               "T_head_cam": {"R": R_head_cam.tolist(), "t": camera_in_head.tolist()}, "other_models": bridges}
+               "T_head_cam": {"R": R_head_cam.tolist(), "t": camera_in_head.tolist()}, "other_models": bridges,
+               "lost_end_carried": carried}
     if grav is not None and tracked.any():
         summary["vertical_vs_grav"], grav_findings = checks.vertical_against_gravity(R_wc, grav, tracked)
         summary["vertical_vs_grav"]["levelled_by_grav"] = levelled

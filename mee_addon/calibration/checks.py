@@ -122,7 +122,8 @@ def camera_coverage(aligned: np.ndarray) -> list[Finding]:
         return []
     return [Finding("camera_track_split", "warning",
                     f"only {100 * share:.0f}% of the performance has camera poses in the SLAM model that the board "
-                    "placements align; the head poses of the other frames are held from their neighbours. "
+                    "placements align; the head poses of the other frames are held from their neighbours (for up to "
+                    "1.5 s after tracking ends, carried on by the camera's gyro at the last step's velocity). "
                     "Run SLAM again (more texture in view, slower head turns), or keep the performance in view of the "
                     "room seen during the protocol")]
 

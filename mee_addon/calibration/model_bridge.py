@@ -106,7 +106,7 @@ def gyro_bias(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, anchor
     return (measured - tracked).sum(axis=0) / (times[pairs + 1] - times[pairs]).sum()
 
 
-def _velocity(times: np.ndarray, positions: np.ndarray, start_s: float, end_s: float) -> np.ndarray | None:
+def mean_velocity(times: np.ndarray, positions: np.ndarray, start_s: float, end_s: float) -> np.ndarray | None:
     """Mean velocity between the tracked samples nearest ``start_s`` and ``end_s``, None if
     the samples do not span most of that window."""
     inside = (times >= start_s - 1e-9) & (times <= end_s + 1e-9)
@@ -145,14 +145,14 @@ def _join(track: CameraTrack, main: int, model: int, gyro: TelemetryStream, metr
     ours = track.tracked & (track.segment == model)
     near = frames[:ROTATION_FRAMES] if side == "after" else frames[-ROTATION_FRAMES:]
     needed = (t[anchor] - sign * BIAS_WINDOW_S, t[anchor], *t[near])
-    if not _gyro_covers(gyro, min(needed), max(needed)):
+    if not gyro_covers(gyro, min(needed), max(needed)):
         return track, Bridge(**report, reason="the camera gyro has no readings (or unreadable ones) across the gap")
     bias = gyro_bias(gyro, t[joined], track.R_wc[joined], t[anchor])
     carried = [track.R_wc[anchor] @ gyro_rotation(gyro, t[anchor], t[n], bias) for n in near]
     R = Rotation.from_matrix(np.array([c @ track.R_wc[n].T for c, n in zip(carried, near, strict=True)])).mean().as_matrix()
     window = sign * SPEED_WINDOW_S
-    v_main = _velocity(t[joined], track.p_wc[joined], *sorted((t[anchor] - window, t[anchor])))
-    v_model = _velocity(t[ours], track.p_wc[ours] @ R.T, *sorted((t[edge], t[edge] + window)))
+    v_main = mean_velocity(t[joined], track.p_wc[joined], *sorted((t[anchor] - window, t[anchor])))
+    v_model = mean_velocity(t[ours], track.p_wc[ours] @ R.T, *sorted((t[edge], t[edge] + window)))
     if v_main is None or v_model is None:
         return track, Bridge(**report, reason=f"less than {SPEED_WINDOW_S:g} s of track on a side of the gap")
     speed = float(np.linalg.norm(v_main)) * metres_per_unit
@@ -192,7 +192,7 @@ def _straightness(times: np.ndarray, positions: np.ndarray, start_s: float, end_
     return float(np.linalg.norm(path[-1] - path[0]) / length) if length > 0 else 0.0
 
 
-def _gyro_covers(gyro: TelemetryStream, start_s: float, end_s: float) -> bool:
+def gyro_covers(gyro: TelemetryStream, start_s: float, end_s: float) -> bool:
     """Whether the gyro has finite readings from ``start_s`` to ``end_s``, none missing for long."""
     inside = (gyro.time_s >= start_s) & (gyro.time_s <= end_s)
     times = np.concatenate([[start_s], gyro.time_s[inside], [end_s]])

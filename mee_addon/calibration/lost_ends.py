@@ -1,0 +1,48 @@
+"""The head through the frames lost at the end of the camera track, carried by the gyro.
+
+Where tracking gives up before the video ends (a run towards a blank sky, the performer
+turning to a plain wall as they finish), the head used to hold its last pose, so the body
+stopped dead while the performer ran on: a run's last 0.8 s scored 97 cm off. For a short
+while the camera's own sensors and the walk's momentum say more than that: the gyro, its
+bias measured against the track beside the loss, turns the camera on; the head goes on at
+the velocity of its last tracked step. Beyond MAX_CARRY_S the last carried pose is held, as
+both drift.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..capture.video import TelemetryStream
+from .camera_alignment import CameraTrack
+from .model_bridge import SPEED_WINDOW_S, gyro_bias, gyro_covers, gyro_rotation, mean_velocity
+
+#: The longest stretch of lost frames at an end that is carried (seconds).
+MAX_CARRY_S = 1.5
+
+
+def carry_lost_end(track: CameraTrack, times: np.ndarray, R_wc: np.ndarray, p_wc: np.ndarray,
+                   gyro: TelemetryStream | None) -> tuple[np.ndarray, np.ndarray, dict | None]:
+    """``R_wc``/``p_wc`` at ``times`` (what ``camera_alignment.track_at`` gives, ends held)
+    with the frames after the last tracked one carried, and which ({"from_s", "to_s"}), or
+    None where nothing was lost at the end or the gyro cannot carry it. Only the end: the
+    video's start is the protocol's, long before the performance."""
+    tracked = np.flatnonzero(track.tracked)
+    if gyro is None or len(tracked) < 2:
+        return R_wc, p_wc, None
+    anchor = tracked[-1]
+    t0 = track.time_s[anchor]
+    lost = (times > t0) & (times <= t0 + MAX_CARRY_S)
+    if not lost.any() or not gyro_covers(gyro, t0 - SPEED_WINDOW_S, times[lost][-1]):
+        return R_wc, p_wc, None
+    velocity = mean_velocity(track.time_s[tracked], track.p_wc[tracked], t0 - SPEED_WINDOW_S, t0)
+    if velocity is None:
+        return R_wc, p_wc, None
+    bias = gyro_bias(gyro, track.time_s[tracked], track.R_wc[tracked], t0)
+    R_wc, p_wc = R_wc.copy(), p_wc.copy()
+    for n in np.flatnonzero(lost):
+        R_wc[n] = track.R_wc[anchor] @ gyro_rotation(gyro, t0, times[n], bias)
+        p_wc[n] = track.p_wc[anchor] + velocity * (times[n] - t0)
+    last = np.flatnonzero(lost)[-1]
+    R_wc[last + 1:], p_wc[last + 1:] = R_wc[last], p_wc[last]
+    return R_wc, p_wc, {"from_s": round(float(times[lost][0]), 3), "to_s": round(float(times[lost][-1]), 3)}
