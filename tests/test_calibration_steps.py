@@ -248,3 +248,22 @@ def test_a_slam_model_that_restarted_mid_walk_joins_the_aligned_one(take, tmp_pa
     assert walked > 0.3  # holding the last pose would be this far off at the end
     assert np.linalg.norm(head_pos[after] - unsplit_pos, axis=1).max() < 0.1 * walked + 0.03
     assert np.degrees(matrix_angle(head_rot[after], unsplit_rot)).max() < 1.0
+
+
+def test_the_head_goes_on_where_tracking_ended_before_the_video(take, tmp_path):
+    folder = copy_take(take["dir"], tmp_path / "take")
+    with np.load(folder / "camera.npz") as camera:
+        arrays = dict(camera)
+    end = float(take["npz"]["time_s"][int(take["npz"]["performance_start"])]) + 1.2
+    arrays["status"] = np.where(arrays["time_s"] > end, 0, arrays["status"]).astype(np.int8)
+    np.savez(folder / "camera.npz", **arrays)
+    run_stage(folder, "calibrate")
+    calibration = json.loads((folder / "calibration.json").read_text())
+    carried = calibration["camera"]["lost_end_carried"]
+    assert carried["from_s"] > end and "camera_track_ended" in [f["code"] for f in calibration["findings"]]
+    with np.load(folder / "calibrated.npz") as data:
+        head_pos = data["head_pos"]
+    lost = take["npz"]["time_s"] > end
+    truth = take["npz"]["head_pos"][lost]
+    held = np.linalg.norm(truth - take["npz"]["head_pos"][~lost][-1], axis=1).max()
+    assert held > 0.5 and np.linalg.norm(head_pos[lost] - truth, axis=1).max() < 0.3 * held

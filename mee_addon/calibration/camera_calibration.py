@@ -98,6 +98,7 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     findings += checks.camera_coverage(np.interp(times[performance], track.time_s, track.tracked.astype(float)) > 0.5)
     findings += checks.joined_models(bridges)
     R_slam, p_slam, carried = carry_lost_end(track, times, *align.track_at(track, times), telemetry.gyro)
+    findings += checks.lost_end_carried(carried, float(times[-1]))
     tracked = np.interp(times, track.time_s, track.tracked.astype(float)) > 0.5
     grav = camera_gravity(telemetry, axes, camera_npz)
     in_still = segments["still"].contains(times, 0.5)

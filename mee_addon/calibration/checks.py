@@ -140,6 +140,17 @@ def joined_models(bridges: list[dict]) -> list[Finding]:
                     "by as much as the speed changed there: check the walk's path in the viewport")]
 
 
+def lost_end_carried(carried: dict | None, video_end_s: float) -> list[Finding]:
+    """``carried``: ``lost_ends.carry_lost_end``'s record of the frames after the track's last."""
+    if carried is None:
+        return []
+    held = f", then held to the end ({video_end_s:.1f} s)" if video_end_s > carried["to_s"] + 1e-6 else ""
+    return [Finding("camera_track_ended", "warning",
+                    f"camera tracking ended at {carried['from_s']:.1f} s; the head was carried on to {carried['to_s']:.1f} s "
+                    f"by the camera's gyro and its last step's velocity{held}. Its path there is a guess: check it in the "
+                    "viewport, or end the take where the camera still sees texture")]
+
+
 def low_confidence(segments: dict[str, Segment], threshold: float = 0.5) -> list[Finding]:
     return [Finding("low_confidence", "warning",
                     f"the {name} segment ({s.start:.1f}-{s.end:.1f} s) was found with confidence {s.confidence:.2f}; "
