@@ -13,6 +13,7 @@ from mee_addon.capture.video import TelemetryStream
 from mee_addon.rotations import matrix_angle
 
 FPS = 30.0
+UP = np.array([0.0, 0.0, 1.0])
 GYRO_HZ = 200.0
 
 
@@ -177,9 +178,9 @@ def test_frames_lost_at_the_end_go_on_at_the_last_steps_velocity_then_hold():
     status = np.where(t < 5.0, 2, 0)
     track = CameraTrack(t, R_true, p_true, status, np.eye(3), np.where(status > 0, 0, -1))
     held_R, held_p = track_at(track, t)
-    R, p, carried = carry_lost_end(track, t, held_R, held_p, camera_gyro(8.0))
+    R, p, carried = carry_lost_end(track, t, held_R, held_p, camera_gyro(8.0), UP, 1.0)
     end = t[status > 0][-1]
-    assert carried == {"from_s": 5.0, "to_s": round(end + MAX_CARRY_S, 3)}
+    assert carried == {"from_s": 5.0, "to_s": round(end + MAX_CARRY_S, 3), "walking": True}
     lost = (t > end) & (t <= end + MAX_CARRY_S + 1e-9)
     assert np.degrees(matrix_angle(R[lost], R_true[lost])).max() < 0.1
     # Held, the head would be 1.9 m behind after 1.5 s; carried, the curve's bend is what is left.
@@ -188,4 +189,21 @@ def test_frames_lost_at_the_end_go_on_at_the_last_steps_velocity_then_hold():
     beyond = t > end + MAX_CARRY_S + 1e-9
     np.testing.assert_array_equal(p[beyond], np.broadcast_to(p[lost][-1], p[beyond].shape))
     np.testing.assert_array_equal(p[t <= end], held_p[t <= end])
-    assert carry_lost_end(track, t, held_R, held_p, None)[2] is None
+    assert carry_lost_end(track, t, held_R, held_p, None, UP, 1.0)[2] is None
+    # Its height stays where it was: only the walk across the floor goes on.
+    assert np.allclose(p[lost, 2], p[t <= end][-1, 2])
+
+
+def test_a_head_that_was_not_walking_only_turns_where_tracking_ended():
+    """A bow's dip carried on at its speed would take the head through the floor."""
+    t = np.arange(240) / FPS
+    R_true = walk_orientation(t)
+    dip = np.column_stack([0.1 * np.sin(t), np.zeros_like(t), 1.6 - 0.3 * np.clip(t - 4.0, 0, None)])
+    status = np.where(t < 5.0, 2, 0)
+    track = CameraTrack(t, R_true, dip, status, np.eye(3), np.where(status > 0, 0, -1))
+    held_R, held_p = track_at(track, t)
+    R, p, carried = carry_lost_end(track, t, held_R, held_p, camera_gyro(8.0), UP, 1.0)
+    assert carried["walking"] is False
+    np.testing.assert_array_equal(p, held_p)
+    lost = t > 5.0 + 1e-9
+    assert np.degrees(matrix_angle(R[lost][:40], R_true[lost][:40])).max() < 0.1

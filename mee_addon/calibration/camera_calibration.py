@@ -97,7 +97,8 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     performance = times >= performance_start / fps
     findings += checks.camera_coverage(np.interp(times[performance], track.time_s, track.tracked.astype(float)) > 0.5)
     findings += checks.joined_models(bridges)
-    R_slam, p_slam, carried = carry_lost_end(track, times, *align.track_at(track, times), telemetry.gyro)
+    R_slam, p_slam, carried = carry_lost_end(track, times, *align.track_at(track, times), telemetry.gyro,
+                                             world_from_slam.R.T @ [0.0, 0.0, 1.0], world_from_slam.scale)
     findings += checks.lost_end_carried(carried, float(times[-1]))
     tracked = np.interp(times, track.time_s, track.tracked.astype(float)) > 0.5
     grav = camera_gravity(telemetry, axes, camera_npz)

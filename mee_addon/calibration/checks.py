@@ -147,8 +147,9 @@ def lost_end_carried(carried: dict | None, video_end_s: float) -> list[Finding]:
     held = f", then held to the end ({video_end_s:.1f} s)" if video_end_s > carried["to_s"] + 1e-6 else ""
     return [Finding("camera_track_ended", "warning",
                     f"camera tracking ended at {carried['from_s']:.1f} s; the head was carried on to {carried['to_s']:.1f} s "
-                    f"by the camera's gyro and its last step's velocity{held}. Its path there is a guess: check it in the "
-                    "viewport, or end the take where the camera still sees texture")]
+                    f"by the camera's gyro{' and its last step across the floor' if carried['walking'] else ', in place'}"
+                    f"{held}. Its path there is a guess: check it in the viewport, or end the take where the camera still "
+                    "sees texture")]
 
 
 def low_confidence(segments: dict[str, Segment], threshold: float = 0.5) -> list[Finding]:
