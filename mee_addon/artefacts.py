@@ -142,6 +142,8 @@ class CalibrationSummary:
     watches: dict[str, dict[str, Any]] = field(default_factory=dict)
     #: The SLAM model (camera.npz ``segment``) the alignment holds for, when it ran.
     slam_model: int | None = None
+    #: Other SLAM models joined to that one across a gap: each one's coordinates into its.
+    joined_models: dict[int, Similarity] = field(default_factory=dict)
 
     @classmethod
     def from_json(cls, d: dict) -> CalibrationSummary:
@@ -157,6 +159,8 @@ class CalibrationSummary:
             vertical_vs_grav=camera.get("vertical_vs_grav"),
             watches=dict(d.get("watches", {})),
             slam_model=None if camera.get("slam_model") is None else int(camera["slam_model"]),
+            joined_models={int(b["model"]): Similarity.from_json(b["main_from_model"])
+                           for b in camera.get("other_models", []) if b.get("joined")},
         )
 
     def clock_offset_s(self, side: str) -> float:

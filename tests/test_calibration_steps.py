@@ -19,6 +19,8 @@ from mee_addon.calibration.time_sync import imu_swing_tops, peak_times, refine_o
 from mee_addon.capture.imu_stream import ImuStream
 from mee_addon.errors import InputError
 from mee_addon.evaluation import evaluate_take
+from mee_addon.keypoints.head_view import read_head_view
+from mee_addon.lens import Lens
 from mee_addon.protocol import BOARD, SWINGS
 from mee_addon.rotations import matrix_angle
 from mee_addon.similarity import Similarity
@@ -233,6 +235,7 @@ def test_a_slam_model_that_restarted_mid_walk_joins_the_aligned_one(take, tmp_pa
     arrays["segment"] = np.where(lost, -1, np.where(restarted, 1, 0)).astype(np.int16)
     arrays["p_wc"] = np.where(restarted[:, None], 1.7 * arrays["p_wc"] @ turn.T + [3.0, -1.0, 2.0], arrays["p_wc"])
     arrays["R_wc"] = np.where(restarted[:, None, None], turn @ arrays["R_wc"], arrays["R_wc"])
+    arrays["lens_json"] = json.dumps(Lens.pinhole_from_fov(640, 360, 90.0).to_json())  # for the head view below
     np.savez(folder / "camera.npz", **arrays)
     run_stage(folder, "calibrate")
     calibration = json.loads((folder / "calibration.json").read_text())
@@ -248,6 +251,12 @@ def test_a_slam_model_that_restarted_mid_walk_joins_the_aligned_one(take, tmp_pa
     assert walked > 0.3  # holding the last pose would be this far off at the end
     assert np.linalg.norm(head_pos[after] - unsplit_pos, axis=1).max() < 0.1 * walked + 0.03
     assert np.degrees(matrix_angle(head_rot[after], unsplit_rot)).max() < 1.0
+    # Keypoints are seen from the joined frames too, from where the head walked.
+    view = read_head_view(folder)
+    assert view.seen[restarted].all() and not view.seen[lost].any()
+    camera_after = np.interp(take["npz"]["time_s"][after], t, np.arange(len(t))).round().astype(int)
+    head_to_camera = view.p_wc[camera_after] - head_pos[after]
+    assert np.linalg.norm(head_to_camera, axis=1).max() < 0.3  # the camera rides on that head
 
 
 def test_the_head_goes_on_where_tracking_ended_before_the_video(take, tmp_path):

@@ -2,8 +2,9 @@
 
 The picture's orientation is the image's (``R_wc_image`` when the camera stabilised its video,
 else the body's): keypoints are pixels of that picture. Only frames the tracker solved in the
-coordinates the calibration aligned (its ``slam_model``) count; the rest have no view, so nothing is projected
-into them and their keypoints constrain nothing.
+coordinates the calibration aligned (its ``slam_model``, and the models it joined to that one
+across a gap) count; the rest have no view, so nothing is projected into them and their
+keypoints constrain nothing.
 """
 
 from __future__ import annotations
@@ -57,5 +58,10 @@ def read_head_view(folder: Path) -> HeadView:
     tracked = status > 0
     model = calibration.slam_model if calibration.slam_model is not None else main_segment(segment[tracked])
     seen = tracked & (segment == model)
+    R, p = R.copy(), p.copy()
+    for joined, into_model in calibration.joined_models.items():
+        theirs = tracked & (segment == joined)
+        R[theirs], p[theirs] = into_model.rotations(R[theirs]), into_model.points(p[theirs])
+        seen |= theirs
     world = calibration.world_from_slam
     return HeadView(world.rotations(R), world.points(p), seen, lens)
