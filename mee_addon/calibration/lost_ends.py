@@ -52,9 +52,10 @@ def carry_lost_end(track: CameraTrack, times: np.ndarray, R_wc: np.ndarray, p_wc
     velocity = across(velocity) if walking else np.zeros(3)
     bias = gyro_bias(gyro, track.time_s[tracked], track.R_wc[tracked], t0)
     R_wc, p_wc = R_wc.copy(), p_wc.copy()
-    for n in np.flatnonzero(lost):
-        R_wc[n] = track.R_wc[anchor] @ gyro_rotation(gyro, t0, times[n], bias)
-        p_wc[n] = track.p_wc[anchor] + velocity * (times[n] - t0)
+    R, previous_s = track.R_wc[anchor], t0
+    for n in np.flatnonzero(lost):  # frame to frame: each stretch of the gyro is integrated once
+        R, previous_s = R @ gyro_rotation(gyro, previous_s, times[n], bias), times[n]
+        R_wc[n], p_wc[n] = R, track.p_wc[anchor] + velocity * (times[n] - t0)
     last = np.flatnonzero(lost)[-1]
     R_wc[last + 1:], p_wc[last + 1:] = R_wc[last], p_wc[last]
     return R_wc, p_wc, {"from_s": round(float(times[lost][0]), 3), "to_s": round(float(times[lost][-1]), 3), "walking": walking}
