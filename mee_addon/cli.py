@@ -142,7 +142,8 @@ def _train(args: argparse.Namespace) -> dict:
                               augment=None if args.augment is None else {p for p in args.augment.split(",") if p},
                               unseen_styles=None if args.unseen_styles is None else tuple(s for s in args.unseen_styles.split(",") if s),
                               **{k: v for k, v in (("dropout", args.dropout), ("weight_decay", args.weight_decay),
-                                                   ("velocity_weight", args.velocity_weight)) if v is not None})
+                                                   ("velocity_weight", args.velocity_weight),
+                                                   ("protocol_sessions", args.protocol_sessions)) if v is not None})
 
 
 def _training_arguments(p: argparse.ArgumentParser, minutes: float, steps: int) -> None:
@@ -278,6 +279,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--unseen-styles", default=None, metavar="STYLES",
                    help="dataset 1's styles to hold out whole and choose the model by, comma-separated "
                         "(default happy,chimpira,musical)")
+    p.add_argument("--protocol-sessions", type=int, default=None, metavar="N",
+                   help="calibration-protocol sessions added to the training clips (default 20; 0 for none, as "
+                        "every model before run E)")
     p.set_defaults(run=_train)
 
     p = sub.add_parser("train-manifold", help="train F_opt's motion manifold (the autoencoder) on F_est's training clips (CPU, under an hour)")

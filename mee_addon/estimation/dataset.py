@@ -125,6 +125,23 @@ class MotionSet:
             self.root[frames], self.quats[frames], self.wrist_acc[frames], self.contacts[frames],
         )
 
+    @classmethod
+    def from_parts(cls, names: list[str], offsets: list[np.ndarray], parts: list[dict[str, np.ndarray]]) -> MotionSet:
+        """Clips (``clip_arrays`` each) laid end to end."""
+        lengths = [len(p["root"]) for p in parts]
+        return cls(
+            names, np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64), np.array(offsets, dtype=np.float32),
+            *(np.concatenate([p[k] for p in parts]).astype(np.float32 if k != "contacts" else bool)
+              for k in ("root", "quats", "wrist_acc", "contacts")),
+        )
+
+    def joined(self, other: MotionSet) -> MotionSet:
+        """These clips, then ``other``'s."""
+        return MotionSet(
+            self.names + other.names, np.concatenate([self.starts, self.starts[-1] + other.starts[1:]]),
+            *(np.concatenate([getattr(self, k), getattr(other, k)]) for k in ("offsets", "root", "quats", "wrist_acc", "contacts")),
+        )
+
     def dataset_1_styles(self) -> list[str]:
         """The styles of dataset 1's clips, sorted: what ``--unseen-styles`` may name."""
         return clip_styles([n for n in self.names if "dataset-1_" in n])
@@ -171,12 +188,7 @@ def build(archive: str | os.PathLike = DEFAULT_ARCHIVE, min_frames: int = 40) ->
             names.append(Path(member.name).name)
             offsets.append(motion.skeleton.offsets)
             parts.append(clip_arrays(motion))
-    lengths = [len(p["root"]) for p in parts]
-    return MotionSet(
-        names, np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64), np.array(offsets, dtype=np.float32),
-        *(np.concatenate([p[k] for p in parts]).astype(np.float32 if k != "contacts" else bool)
-          for k in ("root", "quats", "wrist_acc", "contacts")),
-    )
+    return MotionSet.from_parts(names, offsets, parts)
 
 
 def load(archive: str | os.PathLike = DEFAULT_ARCHIVE) -> MotionSet:

@@ -90,6 +90,9 @@ class Recipe:
     #: The velocity loss's weight (LOSS_WEIGHTS' by default): heavier trades position error
     #: for smoother motion on styles the model has not seen.
     velocity_weight: float = LOSS_WEIGHTS["vel"]
+    #: Calibration-protocol sessions added to the training clips (``protocol_clips``), about
+    #: 8 % of the frames of the archive's dataset 2: every take opens with the protocol.
+    protocol_sessions: int = 20
 
     @property
     def loss_weights(self) -> dict[str, float]:
@@ -339,18 +342,22 @@ def last_checkpoint_path(out: str | os.PathLike) -> Path:
 def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Recipe.steps, dual: bool = True,
                        two_stage: bool = True, archive: str | None = None, threads: int = 2,
                        augment: set[str] | None = None, dropout: float = DEFAULT_DROPOUT, weight_decay: float = Recipe.weight_decay,
-                       velocity_weight: float = Recipe.velocity_weight, unseen_styles: tuple[str, ...] | None = None) -> dict:
+                       velocity_weight: float = Recipe.velocity_weight, unseen_styles: tuple[str, ...] | None = None,
+                       protocol_sessions: int = Recipe.protocol_sessions) -> dict:
     """What ``python -m mee_addon train`` runs: the cached data, the split (dataset 1's
-    ``unseen_styles`` held out, the fixed three by default), the recipe with the named
-    augmentations (all of them by default)."""
+    ``unseen_styles`` held out, the fixed three by default), the protocol sessions added to
+    training, the recipe with the named augmentations (all of them by default)."""
     from . import dataset
+    from .protocol_clips import protocol_sessions as sessions
 
     torch.set_num_threads(threads)
     data = dataset.load(archive or dataset.DEFAULT_ARCHIVE)
     train_set, val_sets = data.split_validation(unseen_styles)
+    if protocol_sessions > 0:
+        train_set = train_set.joined(sessions(train_set, protocol_sessions, seed))
     cfg = ModelConfig(dual=dual, two_stage=two_stage, dropout=dropout)
     recipe = recipe_with(set(AUGMENT_PARTS) if augment is None else augment, steps=steps, seed=seed,
-                         weight_decay=weight_decay, velocity_weight=velocity_weight)
+                         weight_decay=weight_decay, velocity_weight=velocity_weight, protocol_sessions=protocol_sessions)
     return train(train_set, val_sets, out, cfg, recipe, minutes, log=lambda m: print(m, flush=True))
 
 

@@ -1,0 +1,61 @@
+"""The calibration protocol as F_est's training clips: the swing's raised hands are there, the
+session leads into the clip it was built on, and no split rule takes a session for an archive clip."""
+
+import numpy as np
+
+from mee_addon import rotations as rot
+from mee_addon.estimation import dataset
+from mee_addon.estimation.protocol_clips import LEAD_OUT_S, protocol_sessions
+from mee_addon.protocol import SWINGS
+from mee_addon.skeleton import SMPL_JOINTS
+from mee_addon.synth.timeline import PERFORMANCE_START_S, SEGMENTS
+
+J = SMPL_JOINTS.index
+
+
+def _positions(sessions: dataset.MotionSet, clip: int) -> np.ndarray:
+    from mee_addon.estimation.protocol_clips import clip_motion
+
+    return clip_motion(sessions, clip).joint_positions()
+
+
+def test_each_session_raises_both_hands_above_the_shoulders_in_every_swing_and_only_there(demo_motion_set):
+    data, _ = demo_motion_set
+    sessions = protocol_sessions(data, 2, seed=1)
+    assert sessions.names == ["protocol-000", "protocol-001"]
+    assert [dataset.validation_set(n) for n in sessions.names] == [None, None]
+    assert dataset.clip_styles(sessions.names) == []
+    s0, s1 = SEGMENTS["swing"]
+    peaks = np.round((s0 + (s1 - s0) * (np.arange(SWINGS) + 0.5) / SWINGS) * dataset.FPS).astype(int)
+    still = np.arange(round((SEGMENTS["still"][0] + 2.0) * dataset.FPS), round(SEGMENTS["still"][1] * dataset.FPS))
+    for clip in range(2):
+        pos = _positions(sessions, clip)
+        for side in ("left", "right"):
+            above = pos[:, J(f"{side}_wrist"), 2] - pos[:, J(f"{side}_shoulder"), 2]
+            assert (above[peaks] > 0.0).all(), (side, above[peaks])
+            assert (np.linalg.norm(pos[peaks, J(f"{side}_wrist")] - pos[peaks, J("head")], axis=-1) < 0.4).all()
+            assert (above[still] < -0.3).all()
+    # Two sessions of one clip sway differently.
+    assert not np.allclose(sessions.root[: sessions.starts[1]], sessions.root[sessions.starts[1]:])
+
+
+def test_a_session_ends_in_the_first_seconds_of_its_clip(demo_motion_set):
+    data, motion = demo_motion_set
+    sessions = protocol_sessions(data, 1, seed=0)
+    lead_out = int(LEAD_OUT_S * dataset.FPS)
+    assert sessions.starts[-1] == round(PERFORMANCE_START_S * dataset.FPS) + lead_out
+    last = sessions.quats[-1, 1:]
+    truth = motion.local_rotations[lead_out - 1, 1:]
+    assert np.degrees(rot.quat_angle(last, truth)).max() < 1e-3
+    assert np.isfinite(sessions.wrist_acc).all() and sessions.contacts[-lead_out:].any()
+
+
+def test_sessions_join_the_training_clips_after_them(demo_motion_set):
+    data, _ = demo_motion_set
+    sessions = protocol_sessions(data, 2, seed=0)
+    both = data.joined(sessions)
+    assert both.names == ["demo", "protocol-000", "protocol-001"]
+    assert both.starts[-1] == data.starts[-1] + sessions.starts[-1]
+    again = both.subset(np.array([2]))
+    assert np.array_equal(again.quats, sessions.subset(np.array([1])).quats)
+    assert np.array_equal(again.offsets, sessions.offsets[1:])
