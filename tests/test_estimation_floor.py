@@ -93,3 +93,24 @@ def test_rule_3_at_most_one_update_every_25_frames():
 
 def test_initial_floor_holds_without_contacts():
     assert np.allclose(fl.update_floor(_walk(30, 0.5), np.zeros((30, 2)), initial=0.2), 0.2)
+
+
+def test_the_floor_reads_the_aligned_models_points_and_those_joined_to_it(tmp_path):
+    """Model 1 is the one the board aligned though model 0 mapped more points; model 2 was
+    joined to it across a gap; model 3 was not, and its points would land anywhere."""
+    import json
+
+    from mee_addon.stages.estimate import world_points
+    from mee_addon.tracking.ply import write_ply
+
+    shift = {"scale": 2.0, "R": np.eye(3).tolist(), "t": [10.0, 0.0, 0.0]}
+    points = {0: [[5.0, 5.0, 5.0]] * 4, 1: [[1.0, 0.0, 0.0]], 2: [[0.0, 1.0, 0.0]], 3: [[7.0, 7.0, 7.0]]}
+    xyz = np.array([p for pts in points.values() for p in pts], float)
+    segment = np.array([m for m, pts in points.items() for _ in pts], np.int16)
+    write_ply(tmp_path / "points.ply", xyz, np.zeros((len(xyz), 3), np.uint8), segment)
+    camera = {"world_from_slam": {"scale": 1.0, "R": np.eye(3).tolist(), "t": [0.0, 0.0, 1.0]}, "slam_model": 1,
+              "other_models": [{"model": 2, "joined": True, "main_from_model": shift},
+                               {"model": 3, "joined": False, "reason": "the gap is too long"}]}
+    (tmp_path / "calibration.json").write_text(json.dumps({"segments": {}, "performance_start": 0, "camera": camera}))
+    got = world_points(tmp_path)
+    assert got.tolist() == [[1.0, 0.0, 1.0], [10.0, 2.0, 1.0]]

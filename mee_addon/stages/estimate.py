@@ -32,8 +32,10 @@ TOES = [SMPL_JOINTS.index("left_foot"), SMPL_JOINTS.index("right_foot")]
 def world_points(folder: Path) -> np.ndarray | None:
     """The SLAM point cloud in the world frame, when tracking and camera alignment both ran.
 
-    Points come in the coordinates of the trajectory segment that mapped them; only the
-    largest segment's are kept, the one the camera alignment is most likely to have fitted.
+    Points come in the coordinates of the SLAM model that mapped them. Those of the model the
+    camera alignment fitted are kept, and those of models calibration joined to it, moved into
+    its coordinates first; any other model's would land anywhere. A calibration from before
+    it named its model keeps the largest model's, the one it most likely fitted.
     """
     calibration = read_calibration(folder)
     ply = folder / "points.ply"
@@ -42,9 +44,11 @@ def world_points(folder: Path) -> np.ndarray | None:
     vertices = read_ply(ply)
     if not len(vertices):
         return None
-    chosen = vertices[vertices["segment"] == main_segment(vertices["segment"])]
-    xyz = np.stack([chosen["x"], chosen["y"], chosen["z"]], axis=-1).astype(np.float64)
-    return calibration.world_from_slam.points(xyz)
+    model = calibration.slam_model if calibration.slam_model is not None else main_segment(vertices["segment"])
+    xyz = np.stack([vertices["x"], vertices["y"], vertices["z"]], axis=-1).astype(np.float64)
+    parts = [xyz[vertices["segment"] == model]]
+    parts += [into_model.points(xyz[vertices["segment"] == joined]) for joined, into_model in calibration.joined_models.items()]
+    return calibration.world_from_slam.points(np.concatenate(parts))
 
 
 def run(run: StageRun) -> dict:
