@@ -16,18 +16,21 @@ def trained(tmp_path_factory, demo_motion_set) -> tuple:
     clips, _ = demo_motion_set
     out = tmp_path_factory.mktemp("fest") / "fest.safetensors"
     cfg = ModelConfig(width=32, heads=2, layers=1, feedforward=64, dropout=0.2)
-    recipe = recipe_with({"body", "speed"}, steps=4, batch=8, warmup=1, weight_decay=0.02, velocity_weight=1.0)
+    recipe = recipe_with({"body", "speed"}, steps=4, batch=8, warmup=1, weight_decay=0.02, velocity_weight=1.0,
+                         protocol_sessions=2)
     summary = train(clips, {"unseen_styles": clips}, str(out), cfg, recipe, minutes=5.0, log=lambda _: None)
     return out, summary
 
 
 def test_the_summary_records_the_regularisation_and_the_loss_weights(trained):
-    """A rerun from the file's metadata needs the dropout, the weight decay and the velocity weight it ran with."""
+    """A rerun from the file's metadata needs the dropout, the weight decay, the velocity weight and the
+    protocol sessions it ran with."""
     out, summary = trained
     assert json.loads(summary["config"])["dropout"] == 0.2
     assert summary["recipe"]["weight_decay"] == 0.02
     assert summary["loss_weights"]["vel"] == 1.0 and summary["loss_weights"]["pos"] == 5.0
     assert summary["steps_run"] == 4
+    assert summary["recipe"]["protocol_sessions"] == 2 and summary["train_clips"] == 3  # the demo clip and two sessions
     assert out.exists() and last_checkpoint_path(out).exists()
 
 

@@ -6,7 +6,9 @@ the noise real captures add (sensor noise, a few degrees of calibration error on
 a slightly wrong head), and fits the outputs with rotation, position, velocity, root,
 end-effector and contact losses. The schedule is a fixed number of steps (cosine decay), so
 a seed reproduces a run; ``minutes`` caps the wall time and compresses the schedule if the
-machine is slower. The checkpoint kept is the one with the best validation MPJPE.
+machine is slower. The checkpoint kept is the one with the best validation MPJPE. The clips
+are the archive's and a few sessions of the calibration protocol (``protocol_clips``), which
+opens every take and which no archive clip holds.
 """
 
 from __future__ import annotations
@@ -272,12 +274,16 @@ def train(
     train_set: MotionSet, val_sets: dict[str, MotionSet], out: str, cfg: ModelConfig | None = None,
     recipe: Recipe | None = None, minutes: float = 62.0, log: Callable[[str], None] = print,
 ) -> dict:
-    """Fit F_est; writes the checkpoint best on the first of ``val_sets`` to ``out`` and the
-    final one beside it (``last_checkpoint_path``), and returns the training summary. The first
-    set is what a model is chosen by (unseen styles); every set's figure is logged and kept in
-    the history. The final weights are kept too because the best on unseen styles can come
-    early, while the seen styles go on improving."""
+    """Fit F_est on ``train_set`` and the recipe's protocol sessions; writes the checkpoint best
+    on the first of ``val_sets`` to ``out`` and the final one beside it (``last_checkpoint_path``),
+    and returns the training summary. The first set is what a model is chosen by (unseen
+    styles); every set's figure is logged and kept in the history. The final weights are kept
+    too because the best on unseen styles can come early, while the seen styles go on improving."""
     cfg, recipe = cfg or ModelConfig(), recipe or Recipe()
+    if recipe.protocol_sessions > 0:
+        from .protocol_clips import protocol_sessions
+
+        train_set = train_set.joined(protocol_sessions(train_set, recipe.protocol_sessions, recipe.seed))
     torch.manual_seed(recipe.seed)
     gen = torch.Generator().manual_seed(recipe.seed)
     train_src = WindowSource(train_set, cfg.window)
@@ -345,16 +351,13 @@ def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Rec
                        velocity_weight: float = Recipe.velocity_weight, unseen_styles: tuple[str, ...] | None = None,
                        protocol_sessions: int = Recipe.protocol_sessions) -> dict:
     """What ``python -m mee_addon train`` runs: the cached data, the split (dataset 1's
-    ``unseen_styles`` held out, the fixed three by default), the protocol sessions added to
-    training, the recipe with the named augmentations (all of them by default)."""
+    ``unseen_styles`` held out, the fixed three by default), the recipe with the named
+    augmentations (all of them by default)."""
     from . import dataset
-    from .protocol_clips import protocol_sessions as sessions
 
     torch.set_num_threads(threads)
     data = dataset.load(archive or dataset.DEFAULT_ARCHIVE)
     train_set, val_sets = data.split_validation(unseen_styles)
-    if protocol_sessions > 0:
-        train_set = train_set.joined(sessions(train_set, protocol_sessions, seed))
     cfg = ModelConfig(dual=dual, two_stage=two_stage, dropout=dropout)
     recipe = recipe_with(set(AUGMENT_PARTS) if augment is None else augment, steps=steps, seed=seed,
                          weight_decay=weight_decay, velocity_weight=velocity_weight, protocol_sessions=protocol_sessions)
