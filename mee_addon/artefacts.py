@@ -15,8 +15,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .errors import InputError
 from .similarity import Similarity
+from .tracking.main_segment import main_segment
 
 IMPORT_JSON = "import.json"
 CALIBRATION_JSON = "calibration.json"
@@ -165,6 +168,17 @@ class CalibrationSummary:
 
     def clock_offset_s(self, side: str) -> float:
         return float(self.watches[side]["sync"]["offset_s"])
+
+    def aligned_models(self, segment: np.ndarray, counted: np.ndarray) -> list[tuple[np.ndarray, Similarity]]:
+        """Which of the ``counted`` items of a per-item SLAM model index (``camera.npz``'s
+        frames, ``points.ply``'s points) the world alignment holds for, per model: a mask and
+        the transform into the aligned model's coordinates (the aligned model's own first, then
+        each joined one's). Items of any other model are in coordinates of their own and would
+        land anywhere. A calibration from before it named its model held for the model of most
+        counted items."""
+        model = self.slam_model if self.slam_model is not None else main_segment(segment[counted])
+        parts = [(counted & (segment == model), Similarity(1.0, np.eye(3), np.zeros(3)))]
+        return parts + [(counted & (segment == joined), into) for joined, into in self.joined_models.items()]
 
 
 @dataclass(frozen=True)

@@ -146,6 +146,17 @@ def _train(args: argparse.Namespace) -> dict:
                                                    ("protocol_sessions", args.protocol_sessions)) if v is not None})
 
 
+def _count(text: str) -> int:
+    """A command-line count: a whole number, 0 or more (argparse says which argument was wrong)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a count (a whole number, 0 or more)")
+    return value
+
+
 def _training_arguments(p: argparse.ArgumentParser, minutes: float, steps: int) -> None:
     """What both trainings take: where to write, the schedule, the seed, the data, the threads."""
     p.add_argument("--out", required=True, help="checkpoint to write (.safetensors), the best on validation")
@@ -279,9 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--unseen-styles", default=None, metavar="STYLES",
                    help="dataset 1's styles to hold out whole and choose the model by, comma-separated "
                         "(default happy,chimpira,musical)")
-    p.add_argument("--protocol-sessions", type=int, default=None, metavar="N",
+    p.add_argument("--protocol-sessions", type=_count, default=None, metavar="N",
                    help="calibration-protocol sessions added to the training clips (default 20; 0 for none, as "
-                        "every model before run E)")
+                        "every model before run E, weights README)")
     p.set_defaults(run=_train)
 
     p = sub.add_parser("train-manifold", help="train F_opt's motion manifold (the autoencoder) on F_est's training clips (CPU, under an hour)")

@@ -111,6 +111,17 @@ def test_the_floor_reads_the_aligned_models_points_and_those_joined_to_it(tmp_pa
     camera = {"world_from_slam": {"scale": 1.0, "R": np.eye(3).tolist(), "t": [0.0, 0.0, 1.0]}, "slam_model": 1,
               "other_models": [{"model": 2, "joined": True, "main_from_model": shift},
                                {"model": 3, "joined": False, "reason": "the gap is too long"}]}
-    (tmp_path / "calibration.json").write_text(json.dumps({"segments": {}, "performance_start": 0, "camera": camera}))
-    got = world_points(tmp_path)
-    assert got.tolist() == [[1.0, 0.0, 1.0], [10.0, 2.0, 1.0]]
+    calibration = tmp_path / "calibration.json"
+    calibration.write_text(json.dumps({"segments": {}, "performance_start": 0, "camera": camera}))
+    assert world_points(tmp_path).tolist() == [[1.0, 0.0, 1.0], [10.0, 2.0, 1.0]]
+    # A calibration from before it named its model held for the model that mapped the most.
+    older = {"world_from_slam": camera["world_from_slam"]}
+    calibration.write_text(json.dumps({"segments": {}, "performance_start": 0, "camera": older}))
+    assert world_points(tmp_path).tolist() == [[5.0, 5.0, 6.0]] * 4
+    # One aligned to a model that kept no points has no floor to read.
+    camera["slam_model"] = 4
+    calibration.write_text(json.dumps({"segments": {}, "performance_start": 0, "camera": camera}))
+    assert world_points(tmp_path).tolist() == [[10.0, 2.0, 1.0]]
+    camera["other_models"] = []
+    calibration.write_text(json.dumps({"segments": {}, "performance_start": 0, "camera": camera}))
+    assert world_points(tmp_path) is None

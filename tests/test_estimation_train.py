@@ -51,3 +51,14 @@ def test_checkpoints_made_before_dropout_load_without_it():
     cfg = ModelConfig.from_json(json.dumps({"window": 40, "width": 128, "heads": 4, "layers": 3, "feedforward": 256,
                                             "dual": True, "two_stage": True}))
     assert cfg.dropout == 0.0
+
+
+def test_train_refuses_a_negative_count_of_protocol_sessions_before_reading_the_archive(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "fest.safetensors"
+    done = subprocess.run([sys.executable, "-m", "mee_addon", "train", "--out", str(out), "--protocol-sessions", "-2"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "--protocol-sessions: '-2' is not a count" in done.stderr and not out.exists()

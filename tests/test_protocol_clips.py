@@ -19,7 +19,7 @@ def _positions(sessions: dataset.MotionSet, clip: int) -> np.ndarray:
     return clip_motion(sessions, clip).joint_positions()
 
 
-def test_each_session_raises_both_hands_above_the_shoulders_in_every_swing_and_only_there(demo_motion_set):
+def test_each_session_raises_both_hands_above_the_shoulders_in_every_swing_and_not_while_standing_still(demo_motion_set):
     data, _ = demo_motion_set
     sessions = protocol_sessions(data, 2, seed=1)
     assert sessions.names == ["protocol-000", "protocol-001"]
@@ -59,3 +59,26 @@ def test_sessions_join_the_training_clips_after_them(demo_motion_set):
     again = both.subset(np.array([2]))
     assert np.array_equal(again.quats, sessions.subset(np.array([1])).quats)
     assert np.array_equal(again.offsets, sessions.offsets[1:])
+
+
+def _short_armed(data: dataset.MotionSet, scale: float) -> dataset.MotionSet:
+    """``data`` performed by a body whose right forearm and hand are ``scale`` times as long."""
+    offsets = data.offsets.copy()
+    for joint in ("right_elbow", "right_wrist"):
+        offsets[:, J(joint)] *= scale
+    return dataset.MotionSet(["short-armed"], data.starts, offsets, data.root, data.quats, data.wrist_acc, data.contacts)
+
+
+def test_a_performer_whose_arm_cannot_reach_the_marks_is_passed_over_for_another(demo_motion_set):
+    data, _ = demo_motion_set
+    short = _short_armed(data, 0.3)
+    both = short.joined(data)
+    sessions = protocol_sessions(both, 2, seed=0)
+    assert sessions.names == ["protocol-000", "protocol-001"]
+    assert np.array_equal(sessions.offsets, np.repeat(data.offsets, 2, axis=0))
+    try:
+        protocol_sessions(short, 1, seed=0)
+    except ValueError as error:
+        assert "too few of the training performers" in str(error) and "short-armed" in str(error)
+    else:
+        raise AssertionError("a set of performers the protocol cannot fit made sessions")

@@ -127,7 +127,8 @@ class MotionSet:
 
     @classmethod
     def from_parts(cls, names: list[str], offsets: list[np.ndarray], parts: list[dict[str, np.ndarray]]) -> MotionSet:
-        """Clips (``clip_arrays`` each) laid end to end."""
+        """Clips made in memory (``clip_arrays`` each, such as the protocol sessions) laid end to
+        end, so they train like the archive's cached ones."""
         lengths = [len(p["root"]) for p in parts]
         return cls(
             names, np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64), np.array(offsets, dtype=np.float32),
@@ -136,7 +137,8 @@ class MotionSet:
         )
 
     def joined(self, other: MotionSet) -> MotionSet:
-        """These clips, then ``other``'s."""
+        """These clips, then ``other``'s: one set to draw windows from, so added clips are drawn
+        as often as their frames say and the split rules still read every name."""
         return MotionSet(
             self.names + other.names, np.concatenate([self.starts, self.starts[-1] + other.starts[1:]]),
             *(np.concatenate([getattr(self, k), getattr(other, k)]) for k in ("offsets", "root", "quats", "wrist_acc", "contacts")),

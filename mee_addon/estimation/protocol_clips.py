@@ -25,12 +25,15 @@ from ..skeleton import SMPL_JOINTS, SMPL_PARENTS, Skeleton
 from ..synth.protocol import build_session
 from .dataset import FPS, MotionSet, clip_arrays
 
-#: How much of the performance each session keeps after the protocol's blend into it.
+#: How much of the performance each session keeps after the protocol's blend into it: long
+#: enough to hold the blend's far side and a step or two of the performance, short enough that
+#: the sessions stay a protocol and not more copies of their clips.
 LEAD_OUT_S = 2.0
 
 
 def clip_motion(data: MotionSet, clip: int) -> Motion:
-    """One clip of a ``MotionSet`` as a ``Motion`` on its own performer's skeleton."""
+    """One clip of a ``MotionSet`` as a ``Motion`` on its own performer's skeleton, which the
+    protocol's carrying arm is planned on (the arrays alone do not say its bone lengths)."""
     frames = slice(int(data.starts[clip]), int(data.starts[clip + 1]))
     skeleton = Skeleton(tuple(SMPL_JOINTS), tuple(SMPL_PARENTS), data.offsets[clip])
     return Motion(skeleton, FPS, data.root[frames].astype(np.float64), data.quats[frames].astype(np.float64))
@@ -38,15 +41,30 @@ def clip_motion(data: MotionSet, clip: int) -> Motion:
 
 def protocol_sessions(data: MotionSet, count: int, seed: int = 0) -> MotionSet:
     """``count`` protocol sessions, each led into a clip of ``data`` drawn at random (a
-    different one while there are enough), each with its own sway."""
+    different one while there are enough), each with its own sway.
+
+    A performer whose right arm cannot carry the camera to the board's marks (``build_session``
+    refuses the plan) is passed over for another clip drawn at random, so one short-armed
+    performer in an archive does not end a training run; the timeline, stand point and carry
+    path are the protocol's own, so sessions differ by performer, sway and lead-out, and
+    ``count`` mostly weights how often the protocol is drawn."""
+    if count < 1 or not data.names:
+        raise ValueError(f"protocol sessions need at least one session and one clip (asked {count} of {len(data.names)})")
     rng = np.random.default_rng(seed)
-    clips = rng.choice(len(data.names), size=count, replace=count > len(data.names))
-    names, offsets, parts = [], [], []
-    for k, clip in enumerate(clips):
-        motion = clip_motion(data, int(clip))
-        session = build_session(motion, rng)
+    drawn = [int(c) for c in rng.choice(len(data.names), size=count, replace=count > len(data.names))]
+    names, offsets, parts, refused = [], [], [], []
+    while len(parts) < count:
+        clip = drawn.pop(0) if drawn else int(rng.integers(len(data.names)))
+        try:
+            session = build_session(clip_motion(data, clip), rng)
+        except ValueError as error:
+            refused.append(f"{data.names[clip]}: {error}")
+            if len(refused) > max(10, 2 * count):
+                raise ValueError("the protocol fits too few of the training performers; last refused "
+                                 + "; ".join(refused[-3:])) from error
+            continue
         end = min(session.motion.num_frames, session.performance_start + int(LEAD_OUT_S * FPS))
-        names.append(f"protocol-{k:03d}")
+        names.append(f"protocol-{len(parts):03d}")
         offsets.append(data.offsets[clip])
         parts.append(clip_arrays(session.motion.slice(0, end)))
     return MotionSet.from_parts(names, offsets, parts)

@@ -93,7 +93,10 @@ class Recipe:
     #: for smoother motion on styles the model has not seen.
     velocity_weight: float = LOSS_WEIGHTS["vel"]
     #: Calibration-protocol sessions added to the training clips (``protocol_clips``), about
-    #: 8 % of the frames of the archive's dataset 2: every take opens with the protocol.
+    #: 8 % of the frames of the archive's dataset 2: every take opens with the protocol. Named
+    #: like no archive clip, they are drawn with dataset 2's windows (about 5 % of windows when
+    #: dataset 1 has its share); their standing frames count towards the body's standing heights,
+    #: which is right, since they are the training performers standing.
     protocol_sessions: int = 20
 
     @property
@@ -106,7 +109,9 @@ AUGMENT_PARTS = ("mirror", "body", "speed", "watch", "balance")
 
 
 def recipe_with(parts: set[str], **fields) -> Recipe:
-    """A recipe using only the named augmentations; the rest as the first recipe had them."""
+    """A recipe using only the named augmentations, the others as the first recipe had them
+    (for the ablations); ``fields`` set the rest, which are otherwise the default recipe's,
+    the protocol sessions included (``protocol_sessions=0`` for the first recipe's data)."""
     unknown = parts - set(AUGMENT_PARTS)
     if unknown:
         raise ValueError(f"unknown augmentations {sorted(unknown)}; choose from {', '.join(AUGMENT_PARTS)}")

@@ -18,7 +18,6 @@ import numpy as np
 from ..artefacts import read_calibration
 from ..errors import InputError
 from ..lens import Lens
-from ..tracking.main_segment import main_segment
 
 
 @dataclass(frozen=True)
@@ -56,11 +55,9 @@ def read_head_view(folder: Path) -> HeadView:
     except (OSError, KeyError, ValueError, TypeError) as exc:
         raise InputError(path, f"is not a camera trajectory with its lens ({exc})", "Run the slam stage again") from exc
     tracked = status > 0
-    model = calibration.slam_model if calibration.slam_model is not None else main_segment(segment[tracked])
-    seen = tracked & (segment == model)
+    seen = np.zeros(len(status), dtype=bool)
     R, p = R.copy(), p.copy()
-    for joined, into_model in calibration.joined_models.items():
-        theirs = tracked & (segment == joined)
+    for theirs, into_model in calibration.aligned_models(segment, tracked):
         R[theirs], p[theirs] = into_model.rotations(R[theirs]), into_model.points(p[theirs])
         seen |= theirs
     world = calibration.world_from_slam

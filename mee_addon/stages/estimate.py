@@ -22,7 +22,6 @@ from ..estimation.frame_rate import to_model_clock, to_video_frames
 from ..estimation.inputs import read_calibrated
 from ..motion_io import save_motion
 from ..skeleton import SMPL_JOINTS
-from ..tracking.main_segment import main_segment
 from ..tracking.ply import read_ply
 from .stage import StageRun
 
@@ -44,11 +43,10 @@ def world_points(folder: Path) -> np.ndarray | None:
     vertices = read_ply(ply)
     if not len(vertices):
         return None
-    model = calibration.slam_model if calibration.slam_model is not None else main_segment(vertices["segment"])
     xyz = np.stack([vertices["x"], vertices["y"], vertices["z"]], axis=-1).astype(np.float64)
-    parts = [xyz[vertices["segment"] == model]]
-    parts += [into_model.points(xyz[vertices["segment"] == joined]) for joined, into_model in calibration.joined_models.items()]
-    return calibration.world_from_slam.points(np.concatenate(parts))
+    parts = calibration.aligned_models(vertices["segment"], np.ones(len(xyz), dtype=bool))
+    points = np.concatenate([into_model.points(xyz[mask]) for mask, into_model in parts])
+    return calibration.world_from_slam.points(points) if len(points) else None
 
 
 def run(run: StageRun) -> dict:
