@@ -1,11 +1,12 @@
 """F_est on both validation sets, ground-truth head: markdown tables of the metrics.
 
-Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--other-body]
+Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--smooth S ...] [--other-body]
                                          [--archive FILE] [--out TABLE.md] [--json]
 Reads the validation clips straight from the archive (the fixed split of
 ``mee_addon.estimation.dataset``: unseen styles, then other takes of seen styles), synthesises
 their sensors, estimates each clip as one take and scores it over every frame. Means are over
-frames of each set. ``--overlap`` scores each model with that many windows blended per frame;
+frames of each set. ``--overlap`` scores each model with that many windows blended per frame,
+``--smooth`` with its output smoothed over that many frames (a Gaussian's standard deviation);
 ``--other-body`` also scores the unseen styles performed by a body unlike the archive's
 performer (``OTHER_BODY``: taller, longer legs, shorter arms), the clips' own rotations on it.
 The per-content rows are for the first model given; the unseen styles are also scored style by
@@ -31,7 +32,7 @@ from mee_addon.bvh import read_bvh  # noqa: E402
 from mee_addon.estimation import dataset  # noqa: E402
 from mee_addon.estimation.checkpoint import DEFAULT_WEIGHTS  # noqa: E402
 from mee_addon.estimation.evaluate import evaluate_motion  # noqa: E402
-from mee_addon.estimation.infer import DEFAULT_OVERLAP, Estimator  # noqa: E402
+from mee_addon.estimation.infer import DEFAULT_OVERLAP, DEFAULT_SMOOTH_FRAMES, Estimator  # noqa: E402
 from mee_addon.motion import Motion, resample_motion  # noqa: E402
 from mee_addon.retarget import retarget  # noqa: E402
 from mee_addon.skeleton import SMPL_JOINTS  # noqa: E402
@@ -74,14 +75,17 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--weights", nargs="*", default=[f"shipped={DEFAULT_WEIGHTS}"], help="LABEL=PATH of each model")
     parser.add_argument("--overlap", nargs="*", type=int, default=[DEFAULT_OVERLAP], help="windows blended per frame")
+    parser.add_argument("--smooth", nargs="*", type=float, default=[DEFAULT_SMOOTH_FRAMES],
+                        help="the output's Gaussian smoothing, frames (0 for none)")
     parser.add_argument("--other-body", action="store_true", help="also score the unseen styles on another body")
     parser.add_argument("--archive", default=str(dataset.DEFAULT_ARCHIVE))
     parser.add_argument("--out", default=None, help="markdown file for the tables")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     models = dict(w.split("=", 1) for w in args.weights)
-    estimators = {label if len(args.overlap) == 1 else f"{label}, overlap {o}": Estimator(path, overlap=o)
-                  for label, path in models.items() for o in args.overlap}
+    estimators = {", ".join([label] + ([f"overlap {o}"] if len(args.overlap) > 1 else [])
+                            + ([f"smooth {s:g}"] if len(args.smooth) > 1 else [])): Estimator(path, overlap=o, smooth_frames=s)
+                  for label, path in models.items() for o in args.overlap for s in args.smooth}
     first = next(iter(estimators))
     sets = [*dataset.VALIDATION_SETS] + (["unseen_styles_other_body"] if args.other_body else [])
     rows: dict[str, dict[str, list[dict]]] = {s: defaultdict(list) for s in sets}

@@ -97,9 +97,22 @@ def test_a_growing_stream_gives_the_same_frames(estimator):
     inputs = from_motion(looped_demo_motion(20.0))
     full = estimator.estimate(inputs)
     part = estimator.estimate(inputs.slice(0, 300))
-    final = 300 - estimator.window  # every window covering these frames was complete at frame 300
+    final = 300 - estimator.frames_until_final  # every window and smoothing reaching these frames was complete at 300
     assert np.allclose(part.root[:final], full.root[:final], atol=1e-4)
     assert np.allclose(part.rotations[:final], full.rotations[:final], atol=1e-4)
+
+
+def test_the_smoothed_estimate_jitters_less_and_is_as_close_to_the_truth(estimator, validation_motion):
+    """On a style training never saw, smoothing the blend takes the jitter down to about the
+    truth's and the velocity error down with it, at no cost in position."""
+    unsmoothed = Estimator(smooth_frames=0.0)
+    assert estimator.smooth_frames > 0
+    smooth, raw = (evaluate_motion(e, validation_motion) for e in (estimator, unsmoothed))
+    assert smooth["jitter"] < 0.8 * raw["jitter"] and smooth["jitter"] > 0.5 * smooth["jitter_gt"]
+    assert smooth["mpjve_cms"] < raw["mpjve_cms"]
+    assert smooth["mpjpe_cm"] < raw["mpjpe_cm"] + 0.05
+    rotations = estimator.estimate(from_motion(validation_motion)).rotations
+    assert np.allclose(rotations @ np.swapaxes(rotations, -1, -2), np.eye(3), atol=1e-6)
 
 
 def _take_from_motion(folder, motion: Motion, still_frames: int = 30) -> None:

@@ -7,7 +7,12 @@ constant for every frame, so a frame's result moves smoothly from one window to 
 instead of jumping where one window stops. Frames before the first and after the last are
 the end frames held, so a take of any length, even shorter than a window, is covered.
 Windows are independent, so they run as one batch; a growing stream can be processed the same
-way, a frame being final once the last window covering it has all its frames.
+way, a frame being final once the last window covering it has all its frames and the smoothing
+below has the few frames after it.
+
+The blend still lets each window's own frame-to-frame noise through, so the blended root and
+6D rotations are then smoothed over time by a Gaussian of ``smooth_frames`` (a 6D mean is
+re-orthonormalised like the blend's), which is where most of the jitter went.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import os
 
 import numpy as np
 import torch
+from scipy.ndimage import gaussian_filter1d
 
 from .. import rotations_torch as rt
 from ..errors import InputError
@@ -31,6 +37,13 @@ from .result import Estimate
 #: split MPJVE 31.4 -> 30.6 cm/s and jitter 175 -> 165 m/s^3 on unseen styles, 11.3 -> 10.9 cm/s
 #: on seen ones, MPJPE 0.04 cm lower; eight gains a further 1-2 % at twice the cost.
 DEFAULT_OVERLAP = 4
+#: The Gaussian's standard deviation, in frames of F_est's 30 fps clock, that smooths the blend
+#: (33 ms). With run E's weights through the whole pipeline (SLAM head) on four takes of a style
+#: no model trained on, MPJVE 30.1 -> 26.0 cm/s at the same MPJPE (15.64 -> 15.65 cm), jitter
+#: 474 -> 124 m/s^3 on the worst take; with the ground-truth head, unseen styles' MPJVE 22.3 ->
+#: 22.2, seen styles' 10.3 -> 10.7 and MPJPE 2.42 -> 2.45 cm (0.75 frames: 26.6 through the
+#: pipeline; 1.5: 26.4, the run's MPJVE rising).
+DEFAULT_SMOOTH_FRAMES = 1.0
 BATCH_WINDOWS = 256
 
 
@@ -47,13 +60,21 @@ def window_starts(frames: int, window: int, overlap: int) -> np.ndarray:
 class Estimator:
     """A loaded F_est checkpoint, ready to estimate whole takes."""
 
-    def __init__(self, weights: str | os.PathLike | None = None, overlap: int = DEFAULT_OVERLAP) -> None:
+    def __init__(self, weights: str | os.PathLike | None = None, overlap: int = DEFAULT_OVERLAP,
+                 smooth_frames: float = DEFAULT_SMOOTH_FRAMES) -> None:
         self.path = str(weights or DEFAULT_WEIGHTS)
+        self.smooth_frames = float(smooth_frames)
         self.model, self.info = load_checkpoint(self.path)
         self.window = self.model.cfg.window
         if self.window % overlap or overlap < 2:
             raise ValueError(f"overlap must divide the window ({self.window}) and be at least 2")
         self.overlap = overlap
+
+    @property
+    def frames_until_final(self) -> int:
+        """How many frames a growing stream must run past a frame before that frame's result is
+        final: the last window covering it, then the smoothing's reach (scipy's four deviations)."""
+        return self.window + int(4.0 * self.smooth_frames + 0.5)
 
     def performer(self, standing_head_z: np.ndarray) -> tuple[Skeleton, float]:
         """The body F_est learned, scaled to a performer's standing head heights (any number of
@@ -96,8 +117,11 @@ class Estimator:
             logits.index_add_(0, targets, w[:, None] * out["contact_logits"][inside])
             total.index_add_(0, targets, w)
         root = (root / total[:, None]).double().numpy()
+        sixd = (sixd / total[:, None, None]).double().numpy()
+        if self.smooth_frames > 0:
+            root, sixd = (gaussian_filter1d(a, self.smooth_frames, axis=0, mode="nearest") for a in (root, sixd))
         root[:, 2] += floor
-        rotations = rt.sixd_to_matrix(sixd / total[:, None, None]).double().numpy()
+        rotations = rt.sixd_to_matrix(torch.from_numpy(sixd)).numpy()
         contact = torch.sigmoid(logits / total[:, None]).double().numpy()
         return Estimate(root, rotations, contact)
 
