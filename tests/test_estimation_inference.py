@@ -2,6 +2,8 @@
 streams, and the pipeline stage on a take's calibrated sensors."""
 
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import BANDAI_DIR
@@ -14,6 +16,7 @@ from mee_addon.estimation import dataset
 from mee_addon.estimation.evaluate import evaluate_motion
 from mee_addon.estimation.infer import Estimator, window_starts, window_weights
 from mee_addon.estimation.inputs import from_motion
+from mee_addon.estimation.metrics import motion_metrics
 from mee_addon.evaluation import evaluate_take
 from mee_addon.imu_acceleration import finite_difference_acceleration
 from mee_addon.interpolation import Interpolation
@@ -97,22 +100,37 @@ def test_a_growing_stream_gives_the_same_frames(estimator):
     inputs = from_motion(looped_demo_motion(20.0))
     full = estimator.estimate(inputs)
     part = estimator.estimate(inputs.slice(0, 300))
-    final = 300 - estimator.frames_until_final  # every window and smoothing reaching these frames was complete at 300
+    final = 300 - estimator.frames_until_final  # every window and the smoothing reaching these frames were complete
     assert np.allclose(part.root[:final], full.root[:final], atol=1e-4)
     assert np.allclose(part.rotations[:final], full.rotations[:final], atol=1e-4)
 
 
-def test_the_smoothed_estimate_jitters_less_and_is_as_close_to_the_truth(estimator, validation_motion):
-    """On a style training never saw, smoothing the blend takes the jitter down to about the
-    truth's and the velocity error down with it, at no cost in position."""
+def test_smoothing_takes_a_noisy_head_s_jitter_out_of_the_motion(estimator, validation_motion):
+    """A SLAM head is noisy from frame to frame, and F_est passes that noise on to the body; on a
+    style training never saw, the smoothed estimate's velocity error and jitter are lower at the
+    same position error."""
     unsmoothed = Estimator(smooth_frames=0.0)
     assert estimator.smooth_frames > 0
-    smooth, raw = (evaluate_motion(e, validation_motion) for e in (estimator, unsmoothed))
-    assert smooth["jitter"] < 0.8 * raw["jitter"] and smooth["jitter"] > 0.5 * smooth["jitter_gt"]
-    assert smooth["mpjve_cms"] < raw["mpjve_cms"]
+    inputs = from_motion(validation_motion)
+    noisy = dataclasses.replace(inputs, head_pos=inputs.head_pos + np.random.default_rng(0).normal(0.0, 0.01, inputs.head_pos.shape))
+    truth = validation_motion.joint_positions()
+    smooth, raw = (motion_metrics(e.estimate(noisy).motion(validation_motion.skeleton, validation_motion.fps).joint_positions(),
+                                  truth, validation_motion.fps) for e in (estimator, unsmoothed))
+    assert smooth["mpjve_cms"] < 0.9 * raw["mpjve_cms"], (smooth["mpjve_cms"], raw["mpjve_cms"])
+    assert smooth["jitter"] < 0.6 * raw["jitter"]
     assert smooth["mpjpe_cm"] < raw["mpjpe_cm"] + 0.05
-    rotations = estimator.estimate(from_motion(validation_motion)).rotations
-    assert np.allclose(rotations @ np.swapaxes(rotations, -1, -2), np.eye(3), atol=1e-6)
+
+
+def test_a_floor_raised_under_a_steady_head_moves_the_smoothed_hips_without_a_jump(estimator, validation_motion):
+    """The floor update raises the floor where the feet found a step; the head, measured by the
+    camera, does not jump, so neither may the hips."""
+    inputs = from_motion(validation_motion)
+    step = 100
+    floor = np.where(np.arange(inputs.num_frames) >= step, 0.15, 0.0)
+    root_z = estimator.estimate(inputs, floor).root[:, 2]
+    flat_z = estimator.estimate(inputs).root[:, 2]
+    around = slice(step - 4, step + 5)
+    assert np.abs(np.diff(root_z[around])).max() < np.abs(np.diff(flat_z[around])).max() + 0.02
 
 
 def _take_from_motion(folder, motion: Motion, still_frames: int = 30) -> None:

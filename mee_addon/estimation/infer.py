@@ -44,6 +44,9 @@ DEFAULT_OVERLAP = 4
 #: 22.2, seen styles' 10.3 -> 10.7 and MPJPE 2.42 -> 2.45 cm (0.75 frames: 26.6 through the
 #: pipeline; 1.5: 26.4, the run's MPJVE rising).
 DEFAULT_SMOOTH_FRAMES = 1.0
+#: The smoothing Gaussian's reach, in standard deviations (scipy's default, named so a stream
+#: knows how long a frame waits).
+SMOOTH_TRUNCATE = 4.0
 BATCH_WINDOWS = 256
 
 
@@ -63,6 +66,8 @@ class Estimator:
     def __init__(self, weights: str | os.PathLike | None = None, overlap: int = DEFAULT_OVERLAP,
                  smooth_frames: float = DEFAULT_SMOOTH_FRAMES) -> None:
         self.path = str(weights or DEFAULT_WEIGHTS)
+        if not smooth_frames >= 0:
+            raise ValueError(f"smooth_frames must be 0 (no smoothing) or more, not {smooth_frames}")
         self.smooth_frames = float(smooth_frames)
         self.model, self.info = load_checkpoint(self.path)
         self.window = self.model.cfg.window
@@ -73,8 +78,8 @@ class Estimator:
     @property
     def frames_until_final(self) -> int:
         """How many frames a growing stream must run past a frame before that frame's result is
-        final: the last window covering it, then the smoothing's reach (scipy's four deviations)."""
-        return self.window + int(4.0 * self.smooth_frames + 0.5)
+        final: the last window covering it, then the smoothing's reach."""
+        return self.window + int(SMOOTH_TRUNCATE * self.smooth_frames + 0.5)  # scipy's radius
 
     def performer(self, standing_head_z: np.ndarray) -> tuple[Skeleton, float]:
         """The body F_est learned, scaled to a performer's standing head heights (any number of
@@ -117,10 +122,11 @@ class Estimator:
             logits.index_add_(0, targets, w[:, None] * out["contact_logits"][inside])
             total.index_add_(0, targets, w)
         root = (root / total[:, None]).double().numpy()
+        root[:, 2] += floor  # before smoothing: heights above a floor that steps jump, the world's do not
         sixd = (sixd / total[:, None, None]).double().numpy()
         if self.smooth_frames > 0:
-            root, sixd = (gaussian_filter1d(a, self.smooth_frames, axis=0, mode="nearest") for a in (root, sixd))
-        root[:, 2] += floor
+            root, sixd = (gaussian_filter1d(a, self.smooth_frames, axis=0, mode="nearest", truncate=SMOOTH_TRUNCATE)
+                          for a in (root, sixd))
         rotations = rt.sixd_to_matrix(torch.from_numpy(sixd)).numpy()
         contact = torch.sigmoid(logits / total[:, None]).double().numpy()
         return Estimate(root, rotations, contact)
