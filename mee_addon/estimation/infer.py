@@ -39,7 +39,7 @@ from .result import Estimate
 DEFAULT_OVERLAP = 4
 #: The Gaussian's standard deviation, in frames of F_est's 30 fps clock, that smooths the blend
 #: (33 ms). With run E's weights through the whole pipeline (SLAM head) on four takes of a style
-#: no model trained on, MPJVE 30.1 -> 26.0 cm/s at the same MPJPE (15.64 -> 15.65 cm), jitter
+#: no model trained on, MPJVE 30.1 -> 25.8 cm/s at the same MPJPE (15.64 -> 15.65 cm), jitter
 #: 474 -> 124 m/s^3 on the worst take; with the ground-truth head, unseen styles' MPJVE 22.3 ->
 #: 22.2, seen styles' 10.3 -> 10.7 and MPJPE 2.42 -> 2.45 cm (0.75 frames: 26.6 through the
 #: pipeline; 1.5: 26.4, the run's MPJVE rising).
