@@ -143,6 +143,7 @@ def _train(args: argparse.Namespace) -> dict:
                               unseen_styles=None if args.unseen_styles is None else tuple(s for s in args.unseen_styles.split(",") if s),
                               **{k: v for k, v in (("dropout", args.dropout), ("weight_decay", args.weight_decay),
                                                    ("velocity_weight", args.velocity_weight),
+                                                   ("input_dropout", args.input_dropout),
                                                    ("protocol_sessions", args.protocol_sessions)) if v is not None})
 
 
@@ -154,6 +155,17 @@ def _count(text: str) -> int:
         value = -1
     if value < 0:
         raise argparse.ArgumentTypeError(f"{text!r} is not a count (a whole number, 0 or more)")
+    return value
+
+
+def _share(text: str) -> float:
+    """A command-line share of values, 0 up to but not including 1 (argparse names the argument)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a share (a number from 0 up to but not including 1)")
     return value
 
 
@@ -282,8 +294,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--augment", default=None, metavar="PARTS",
                    help="ablation: only these augmentations, comma-separated from mirror, body, speed, watch, balance "
                         "('' for the first recipe's; default all)")
-    p.add_argument("--dropout", type=float, default=None, help="dropout in the transformer layers while training (default 0.1; "
+    p.add_argument("--dropout", type=_share, default=None, help="dropout in the transformer layers while training (default 0.1; "
                    "the first recipe's 0)")
+    p.add_argument("--input-dropout", type=_share, default=None, help="share of input values hidden while training, "
+                   "each frame's each feature on its own (default 0)")
     p.add_argument("--weight-decay", type=float, default=None, help="AdamW's weight decay (default 0.05; the first recipe's 1e-4)")
     p.add_argument("--velocity-weight", type=float, default=None, help="the joint-velocity loss's weight (default 2; the first "
                    "recipe's 0.5)")

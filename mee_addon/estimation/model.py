@@ -36,6 +36,10 @@ class ModelConfig:
     #: Dropout in the encoder layers while training: a regulariser against learning the
     #: training styles by heart (inference is unaffected; 0 in checkpoints made before it).
     dropout: float = 0.0
+    #: Share of input values hidden while training, each frame's each feature on its own, read
+    #: as its training mean (0 after standardising): the model must not lean on any one
+    #: channel, as it would on a sensor it then meets misbehaving (0 in checkpoints before it).
+    input_dropout: float = 0.0
 
     @property
     def input_dim(self) -> int:
@@ -90,6 +94,8 @@ class FEst(nn.Module):
 
     def forward(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
         x = (features - self.input_mean) / self.input_std
+        if self.training and self.cfg.input_dropout > 0.0:
+            x = x.masked_fill(torch.rand(x.shape, device=x.device) < self.cfg.input_dropout, 0.0)
         batch, window = x.shape[:2]
         out: dict[str, torch.Tensor] = {}
         if self.cfg.two_stage:
