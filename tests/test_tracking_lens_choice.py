@@ -54,6 +54,15 @@ def test_a_table_lens_refined_replaces_the_fixed_map_only_within_its_bound_and_w
     assert not keeps_refined(None, fixed, (0, float("inf")))
 
 
+def test_where_the_two_maps_disagree_the_one_that_explains_its_keyframes_better_is_kept():
+    """Two maps of the same keyframes that no similarity carries onto each other: one is bent,
+    and the street walk whose refined map held 22 keyframes more had bent round them."""
+    assert not keeps_refined(-0.0423, (78, 0.887), (100, 0.955), agree=False)  # the bent refined map
+    assert keeps_refined(-0.0423, (78, 0.887), (100, 0.955), agree=True)  # agreeing: more keyframes win
+    assert keeps_refined(0.01, (93, 0.893), (80, 0.745), agree=False)
+    assert not keeps_refined(MAX_UNIT_FOCAL * 1.01, (93, 0.893), (80, 0.745), agree=False)  # the bound still holds
+
+
 def test_a_self_calibration_that_ends_at_a_bound_is_mapped_again_there_and_warns(tmp_path, monkeypatch):
     render_demo_clip(tmp_path / "clip.mp4", 2.5, seed=7, skip_s=1.0)  # a 92 degree pinhole
     monkeypatch.setattr(lens_choice, "HFOV_RANGE_DEG", (100.0, 170.0))

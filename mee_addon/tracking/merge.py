@@ -5,6 +5,12 @@ few images. Where two share enough keyframes, the shared cameras say exactly how
 sits in the other (rotation from their orientations, scale and offset from their centres),
 so the trajectory continues in one frame instead of breaking into segments; models that
 share nothing stay segments of their own and are reported as such.
+
+Only where the shared cameras agree: a model can be bent where it was built from few views
+(its scale drifting tenfold between the board close-ups and the head-height walk on a street
+take), and then no similarity maps its shared cameras onto the other's. Merged anyway, the
+trajectory jumps and the board's alignment inherits the bend; kept apart, the model stays a
+segment of its own, which calibration joins across the gap or leaves out.
 """
 
 from __future__ import annotations
@@ -16,9 +22,14 @@ from .. import rotations as rot
 
 #: Shared keyframes needed to trust the similarity between two models.
 MIN_SHARED = 3
+#: The most the shared centres may miss after the similarity, as a share of their mean distance
+#: from their centroid (RMS): a few per cent between two sound models of the same views.
+MAX_CENTRE_MISFIT = 0.1
+#: The most a shared camera's orientation may miss after the similarity (degrees, RMS).
+MAX_ROTATION_MISFIT_DEG = 3.0
 
 
-def _poses(model: pycolmap.Reconstruction) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def camera_poses(model: pycolmap.Reconstruction) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """(R_wc, centre) of every registered keyframe, by name."""
     out = {}
     for image in model.images.values():
@@ -29,7 +40,9 @@ def _poses(model: pycolmap.Reconstruction) -> dict[str, tuple[np.ndarray, np.nda
 
 def similarity(src: dict[str, tuple[np.ndarray, np.ndarray]],
                dst: dict[str, tuple[np.ndarray, np.ndarray]]) -> pycolmap.Sim3d | None:
-    """dst_from_src over their shared keyframes, or None with fewer than MIN_SHARED or no spread."""
+    """dst_from_src over their shared keyframes, or None with fewer than MIN_SHARED, no spread,
+    or shared cameras it does not carry onto each other (``MAX_CENTRE_MISFIT``,
+    ``MAX_ROTATION_MISFIT_DEG``)."""
     shared = sorted(set(src) & set(dst))
     if len(shared) < MIN_SHARED:
         return None
@@ -41,13 +54,19 @@ def similarity(src: dict[str, tuple[np.ndarray, np.ndarray]],
     if spread < 1e-9:
         return None
     scale = np.linalg.norm(b - b.mean(0), axis=1).sum() / spread
-    return pycolmap.Sim3d(scale, pycolmap.Rotation3d(R), b.mean(0) - scale * R @ a.mean(0))
+    shift = b.mean(0) - scale * R @ a.mean(0)
+    centre_misfit = np.sqrt(np.mean(np.sum((scale * a @ R.T + shift - b) ** 2, axis=1)))
+    turned = rot.matrix_angle(R @ np.array([src[n][0] for n in shared]), np.array([dst[n][0] for n in shared]))
+    rotation_misfit = np.degrees(np.sqrt(np.mean(turned ** 2)))
+    if centre_misfit > MAX_CENTRE_MISFIT * np.linalg.norm(b - b.mean(0), axis=1).mean() or rotation_misfit > MAX_ROTATION_MISFIT_DEG:
+        return None
+    return pycolmap.Sim3d(scale, pycolmap.Rotation3d(R), shift)
 
 
 def merge_overlapping(models: list[pycolmap.Reconstruction]) -> list[int]:
     """The segment of each model (models largest first). A model sharing keyframes with an
     earlier segment is transformed in place into its coordinates and joins it."""
-    poses = [_poses(model) for model in models]
+    poses = [camera_poses(model) for model in models]
     segment = list(range(len(models)))
     for k in range(1, len(models)):
         for base in range(k):
@@ -56,7 +75,7 @@ def merge_overlapping(models: list[pycolmap.Reconstruction]) -> list[int]:
             sim = similarity(poses[k], poses[base])
             if sim is not None:
                 models[k].transform(sim)
-                poses[k] = _poses(models[k])
+                poses[k] = camera_poses(models[k])
                 segment[k] = base
                 break
     return segment

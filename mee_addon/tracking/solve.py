@@ -49,7 +49,7 @@ from .colmap_map import (
 )
 from .keyframes import MIN_CORNERS, KeyframeOptions, Keyframes, select_keyframes
 from .lens_choice import BoardScan, LensChoice, choose_lens, held_to_range, priors, rounded
-from .merge import merge_overlapping
+from .merge import camera_poses, merge_overlapping, similarity
 from .ply import write_ply
 from .register import KeyView, register_frames
 from .trajectory import INTERPOLATED, LOST, SOLVED, Trajectory, build_trajectory
@@ -222,19 +222,29 @@ def _unit_refined(keys: Keyframes, work: Path, models: list[pycolmap.Reconstruct
     refined = _remap(keys, work, MapCamera(table, refine_focal=True), options, seconds, report, token)
     moved = lens_of(next(iter(refined[0].cameras.values()))).fx / table.fx - 1.0 if refined else None
     (fixed_keys, fixed_error), (refined_keys, refined_error) = map_quality(models), map_quality(refined)
-    kept = keeps_refined(moved, (fixed_keys, fixed_error), (refined_keys, refined_error))
-    record = {"keyframes": refined_keys, "error_px": _rounded_error(refined_error), "fixed_keyframes": fixed_keys,
+    agree = bool(models and refined) and similarity(camera_poses(refined[0]), camera_poses(models[0])) is not None
+    kept = keeps_refined(moved, (fixed_keys, fixed_error), (refined_keys, refined_error), agree)
+    record = {"maps_agree": agree, "keyframes": refined_keys, "error_px": _rounded_error(refined_error), "fixed_keyframes": fixed_keys,
               "fixed_error_px": _rounded_error(fixed_error), "focal_moved": None if moved is None else round(moved, 4),
               "kept": kept}
     return (refined if kept else models), LensChoice(choice.lens, choice.source, {**choice.details, "focal_refined": record})
 
 
-def keeps_refined(focal_moved: float | None, fixed: tuple[int, float], refined: tuple[int, float]) -> bool:
+def keeps_refined(focal_moved: float | None, fixed: tuple[int, float], refined: tuple[int, float],
+                  agree: bool = True) -> bool:
     """Whether the map with the table's focal length refined replaces the fixed one: its focal
     length moved (a fraction; None: no map) within MAX_UNIT_FOCAL, and it holds more keyframes
-    or as many with a lower mean reprojection error (``map_quality``'s pairs)."""
+    or as many with a lower mean reprojection error (``map_quality``'s pairs).
+
+    Where the two maps' largest models do not ``agree`` (no similarity carries one's shared
+    cameras onto the other's), one of them is bent, and holding more keyframes says nothing
+    about which: a bent map can hold more by bending round them (a street walk's refined map
+    held 100 of 122 keyframes against 78 with its scale ten times smaller over the board than
+    over the walk). Then the map that explains its keyframes better is kept."""
     if focal_moved is None or abs(focal_moved) > MAX_UNIT_FOCAL:
         return False
+    if not agree:
+        return refined[1] < fixed[1]
     return (refined[0], -refined[1]) > (fixed[0], -fixed[1])
 
 
