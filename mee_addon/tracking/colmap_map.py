@@ -2,7 +2,8 @@
 
 Options are chosen for speed on a CPU at about 640 pixels wide: no upsampled first octave,
 about a thousand features with one orientation, a short sequential overlap (keyframes are
-already spaced by how much the view changed), and global bundle adjustment less often than
+already spaced by how much the view changed) with a few pairs further apart held to a
+stricter inlier count (``MapOptions.long_pairs``), and global bundle adjustment less often than
 COLMAP's default, whose cost grows faster than the number of images.
 
 pycolmap's calls run in a worker thread so that the main thread stays free to notice a
@@ -41,6 +42,14 @@ class MapOptions:
     #: ill-posed for self-calibration, not for two views of a known lens; a self-calibrated
     #: lens is held to a plausible range after the map (``lens_choice.held_to_range``).
     max_forward_motion: float = 1.0
+    #: Keyframe steps also matched beyond the sequential overlap, each pair held to
+    #: ``long_pair_inliers``. The overlap ties each keyframe only to its neighbours, and along
+    #: that chain a street walk's scale drifted tenfold between the board close-ups and the
+    #: head-height views; pairs further apart tie across it. Quadratic overlap (every 2^k)
+    #: did so with COLMAP's 15 inliers and matched repeated windows and tiles far apart,
+    #: which scaled a room run's board 16 % short.
+    long_pairs: tuple[int, ...] = (8, 16)
+    long_pair_inliers: int = 100
 
 
 @dataclass(frozen=True)
@@ -160,9 +169,28 @@ def build_map(image_dir: Path, names: list[str], camera: MapCamera,
     verification.ransac.random_seed = SEED
     run_cancellable(pycolmap.match_sequential, token, database, matching_options=matching,
                     pairing_options=pairing, verification_options=verification, device=pycolmap.Device.cpu)
+    if options.long_pairs:
+        _match_long_pairs(database, names, work, options, matching, token)
     seconds["match"] = time.perf_counter() - clock
     models, seconds["mapping"] = _incremental(database, image_dir, names, camera, work / "sparse", options, say, token)
     return models, seconds
+
+
+def _match_long_pairs(database: Path, names: list[str], work: Path, options: MapOptions,
+                      matching: pycolmap.FeatureMatchingOptions, token: pycolmap.CancellationToken) -> None:
+    """Keyframes ``options.long_pairs`` apart matched and verified under the stricter inlier bound."""
+    lines = [f"{names[i]} {names[i + step]}\n" for step in options.long_pairs for i in range(len(names) - step)]
+    if not lines:
+        return
+    pairs = work / "long_pairs.txt"
+    pairs.write_text("".join(lines))
+    imported = pycolmap.ImportedPairingOptions()
+    imported.match_list_path = pairs
+    strict = pycolmap.TwoViewGeometryOptions()
+    strict.ransac.random_seed = SEED
+    strict.min_num_inliers = options.long_pair_inliers
+    run_cancellable(pycolmap.match_image_pairs, token, database, matching_options=matching, pairing_options=imported,
+                    verification_options=strict, device=pycolmap.Device.cpu)
 
 
 def map_again(image_dir: Path, names: list[str], camera: MapCamera, work: Path, options: MapOptions = MapOptions(),
