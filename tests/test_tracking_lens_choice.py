@@ -56,11 +56,16 @@ def test_a_table_lens_refined_replaces_the_fixed_map_only_within_its_bound_and_w
 
 def test_where_the_two_maps_disagree_the_one_that_explains_its_keyframes_better_is_kept():
     """Two maps of the same keyframes that no similarity carries onto each other: one is bent,
-    and the street walk whose refined map held 22 keyframes more had bent round them."""
-    assert not keeps_refined(-0.0423, (78, 0.887), (100, 0.955), agree=False)  # the bent refined map
-    assert keeps_refined(-0.0423, (78, 0.887), (100, 0.955), agree=True)  # agreeing: more keyframes win
-    assert keeps_refined(0.01, (93, 0.893), (80, 0.745), agree=False)
-    assert not keeps_refined(MAX_UNIT_FOCAL * 1.01, (93, 0.893), (80, 0.745), agree=False)  # the bound still holds
+    and the street walk whose refined map held 22 keyframes more had bent round them. A
+    fragment is not kept for reprojecting well, and maps too little shared to compare are
+    judged as agreeing."""
+    assert not keeps_refined(-0.0423, (78, 0.887), (100, 0.955), maps_agree=False)  # the bent refined map
+    assert keeps_refined(-0.0423, (78, 0.887), (100, 0.955), maps_agree=True)  # agreeing: more keyframes win
+    assert keeps_refined(-0.0423, (78, 0.887), (100, 0.955), maps_agree=None)
+    assert keeps_refined(0.01, (93, 0.893), (80, 0.745), maps_agree=False)
+    assert not keeps_refined(0.01, (93, 0.893), (40, 0.745), maps_agree=False)  # a fragment of a map
+    assert keeps_refined(0.01, (30, 0.6), (93, 0.893), maps_agree=False)  # the fixed map is the fragment
+    assert not keeps_refined(MAX_UNIT_FOCAL * 1.01, (93, 0.893), (80, 0.745), maps_agree=False)  # the bound still holds
 
 
 def test_a_self_calibration_that_ends_at_a_bound_is_mapped_again_there_and_warns(tmp_path, monkeypatch):

@@ -9,6 +9,7 @@ from mee_addon.lens import Lens
 from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
 from mee_addon.tracking.keyframes import select_keyframes
+from mee_addon.tracking.solve import SolveOptions
 
 
 @pytest.fixture(scope="module")
@@ -39,10 +40,13 @@ def _verified_steps(work, names: list[str], options: MapOptions) -> dict[int, li
 
 
 def test_keyframes_a_long_step_apart_are_matched_with_the_stricter_bound_or_not_at_all(keyframes):
-    """Tracking's own pairs are 8 and 16 keyframes past an overlap of 6; this clip is shorter, so
-    2 and 4 past 1, and the bound set so high that some of the long pairs miss it."""
+    """Tracking's own pairs are 8 and 16 keyframes apart past an overlap of 4 (5-7 apart are never
+    matched); this clip is shorter, so 2 and 4 past 1, and the bound set so high that some of the
+    long pairs miss it."""
     work, names = keyframes
-    assert MapOptions().long_pairs == (8, 16) and MapOptions().overlap == 6 and MapOptions().long_pair_inliers == 100
+    assert SolveOptions().overlap == 4
+    assert MapOptions().long_pairs == (8, 16)
+    assert MapOptions().long_pair_inliers == 100
     loose = _verified_steps(work, names, MapOptions(overlap=1, long_pairs=(2, 4), long_pair_inliers=15, threads=1))
     bound = sorted(loose[4])[len(loose[4]) // 2] + 1
     strict = _verified_steps(work, names, MapOptions(overlap=1, long_pairs=(2, 4), long_pair_inliers=bound, threads=1))
@@ -55,3 +59,8 @@ def test_without_long_pairs_only_the_overlap_is_matched(keyframes):
     work, names = keyframes
     steps = _verified_steps(work, names, MapOptions(overlap=1, long_pairs=(), threads=1))
     assert set(steps) == {1}
+
+
+def test_a_long_step_within_the_overlap_is_refused():
+    with pytest.raises(ValueError, match="beyond the sequential overlap"):
+        MapOptions(overlap=6, long_pairs=(4, 8))

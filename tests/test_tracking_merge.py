@@ -58,14 +58,16 @@ def test_parts_without_shared_keyframes_stay_segments(model):
     assert all(np.allclose(before[n], c) for n, c in _centres(second).items())
 
 
-def test_parts_whose_shared_keyframes_disagree_stay_segments(model):
+@pytest.mark.parametrize("turn", [0.0, 0.2], ids=["scale alone", "scale and turn"])
+def test_parts_whose_shared_keyframes_disagree_stay_segments(model, turn):
     """A bent part (its scale jumping threefold within the shared keyframes, as a map built from
-    few views does) is not forced onto the other: no similarity carries its cameras there."""
+    few views does) is not forced onto the other: no similarity carries its cameras there. With
+    the scale alone the centres give it away; turned too, the orientations as well."""
     names = sorted(i.name for i in model.images.values() if i.has_pose)
     cut = len(names) // 2
     first, second = _keep(model, set(names[:cut + 3])), _keep(model, set(names[cut - 3:]))
     bent = pycolmap.Reconstruction(second)
-    bent.transform(pycolmap.Sim3d(3.0, pycolmap.Rotation3d(np.array([0.0, 0.0, 0.2])), np.array([0.5, 0.0, 0.0])))
+    bent.transform(pycolmap.Sim3d(3.0, pycolmap.Rotation3d(np.array([0.0, 0.0, turn])), np.array([0.5, 0.0, 0.0])))
     for name in names[cut - 3:cut]:
         image = next(i for i in second.images.values() if i.name == name)
         second.frame(image.frame_id).rig_from_world = bent.frame(image.frame_id).rig_from_world

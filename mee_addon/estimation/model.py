@@ -37,8 +37,10 @@ class ModelConfig:
     #: training styles by heart (inference is unaffected; 0 in checkpoints made before it).
     dropout: float = 0.0
     #: Share of input values hidden while training, each frame's each feature on its own, read
-    #: as its training mean (0 after standardising): the model must not lean on any one
-    #: channel, as it would on a sensor it then meets misbehaving (0 in checkpoints before it).
+    #: as its training mean (0 after standardising) and not rescaled, so the values the model
+    #: sees keep inference's scale: noise on the input, a regulariser like ``dropout``, not a
+    #: lost sensor (a hidden value is mostly recoverable from its neighbours and the dual
+    #: representation's twin). 0 in checkpoints made before it.
     input_dropout: float = 0.0
 
     @property

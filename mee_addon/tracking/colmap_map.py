@@ -51,6 +51,11 @@ class MapOptions:
     long_pairs: tuple[int, ...] = (8, 16)
     long_pair_inliers: int = 100
 
+    def __post_init__(self) -> None:
+        # A step the overlap already matched keeps COLMAP's loose bound: COLMAP skips matched pairs.
+        if any(step <= self.overlap for step in self.long_pairs):
+            raise ValueError(f"long_pairs {self.long_pairs} must be beyond the sequential overlap ({self.overlap})")
+
 
 @dataclass(frozen=True)
 class MapCamera:
@@ -170,6 +175,7 @@ def build_map(image_dir: Path, names: list[str], camera: MapCamera,
     run_cancellable(pycolmap.match_sequential, token, database, matching_options=matching,
                     pairing_options=pairing, verification_options=verification, device=pycolmap.Device.cpu)
     if options.long_pairs:
+        say(0.4, f"matching keyframes {' and '.join(map(str, options.long_pairs))} apart")
         _match_long_pairs(database, names, work, options, matching, token)
     seconds["match"] = time.perf_counter() - clock
     models, seconds["mapping"] = _incremental(database, image_dir, names, camera, work / "sparse", options, say, token)
@@ -178,7 +184,9 @@ def build_map(image_dir: Path, names: list[str], camera: MapCamera,
 
 def _match_long_pairs(database: Path, names: list[str], work: Path, options: MapOptions,
                       matching: pycolmap.FeatureMatchingOptions, token: pycolmap.CancellationToken) -> None:
-    """Keyframes ``options.long_pairs`` apart matched and verified under the stricter inlier bound."""
+    """Keyframes ``options.long_pairs`` apart, matched and verified under the stricter inlier
+    bound: views that far apart share less of the scene, so repeated texture can pass
+    COLMAP's own bound with matches that are all wrong."""
     lines = [f"{names[i]} {names[i + step]}\n" for step in options.long_pairs for i in range(len(names) - step)]
     if not lines:
         return

@@ -22,14 +22,16 @@ from .. import rotations as rot
 
 #: Shared keyframes needed to trust the similarity between two models.
 MIN_SHARED = 3
-#: The most the shared centres may miss after the similarity, as a share of their mean distance
-#: from their centroid (RMS): a few per cent between two sound models of the same views.
+#: The most the shared centres may miss after the similarity (RMS), as a share of their mean
+#: distance from their centroid: a few per cent between two sound models of the same views.
 MAX_CENTRE_MISFIT = 0.1
-#: The most a shared camera's orientation may miss after the similarity (degrees, RMS).
+#: The most the shared cameras' orientations may miss after the similarity (degrees, RMS).
 MAX_ROTATION_MISFIT_DEG = 3.0
 
+Poses = dict[str, tuple[np.ndarray, np.ndarray]]
 
-def camera_poses(model: pycolmap.Reconstruction) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+
+def camera_poses(model: pycolmap.Reconstruction) -> Poses:
     """(R_wc, centre) of every registered keyframe, by name."""
     out = {}
     for image in model.images.values():
@@ -38,11 +40,10 @@ def camera_poses(model: pycolmap.Reconstruction) -> dict[str, tuple[np.ndarray, 
     return out
 
 
-def similarity(src: dict[str, tuple[np.ndarray, np.ndarray]],
-               dst: dict[str, tuple[np.ndarray, np.ndarray]]) -> pycolmap.Sim3d | None:
-    """dst_from_src over their shared keyframes, or None with fewer than MIN_SHARED, no spread,
-    or shared cameras it does not carry onto each other (``MAX_CENTRE_MISFIT``,
-    ``MAX_ROTATION_MISFIT_DEG``)."""
+def _fit(src: Poses, dst: Poses) -> tuple[pycolmap.Sim3d, bool] | None:
+    """dst_from_src over the shared keyframes and whether it carries them onto each other
+    (``MAX_CENTRE_MISFIT``, ``MAX_ROTATION_MISFIT_DEG``); None where they cannot be compared:
+    fewer than MIN_SHARED, or centres without spread."""
     shared = sorted(set(src) & set(dst))
     if len(shared) < MIN_SHARED:
         return None
@@ -50,17 +51,30 @@ def similarity(src: dict[str, tuple[np.ndarray, np.ndarray]],
     R = rot.kabsch(np.concatenate([src[n][0].T for n in shared]), np.concatenate([dst[n][0].T for n in shared]))
     a = np.array([src[n][1] for n in shared])
     b = np.array([dst[n][1] for n in shared])
-    spread = np.linalg.norm(a - a.mean(0), axis=1).sum()
-    if spread < 1e-9:
+    radius_a, radius_b = np.linalg.norm(a - a.mean(0), axis=1).mean(), np.linalg.norm(b - b.mean(0), axis=1).mean()
+    if radius_a < 1e-9:
         return None
-    scale = np.linalg.norm(b - b.mean(0), axis=1).sum() / spread
+    scale = radius_b / radius_a
     shift = b.mean(0) - scale * R @ a.mean(0)
     centre_misfit = np.sqrt(np.mean(np.sum((scale * a @ R.T + shift - b) ** 2, axis=1)))
     turned = rot.matrix_angle(R @ np.array([src[n][0] for n in shared]), np.array([dst[n][0] for n in shared]))
-    rotation_misfit = np.degrees(np.sqrt(np.mean(turned ** 2)))
-    if centre_misfit > MAX_CENTRE_MISFIT * np.linalg.norm(b - b.mean(0), axis=1).mean() or rotation_misfit > MAX_ROTATION_MISFIT_DEG:
-        return None
-    return pycolmap.Sim3d(scale, pycolmap.Rotation3d(R), shift)
+    rotation_misfit = float(np.degrees(np.sqrt(np.mean(turned**2))))
+    fits = centre_misfit <= MAX_CENTRE_MISFIT * radius_b and rotation_misfit <= MAX_ROTATION_MISFIT_DEG
+    return pycolmap.Sim3d(scale, pycolmap.Rotation3d(R), shift), fits
+
+
+def similarity(src: Poses, dst: Poses) -> pycolmap.Sim3d | None:
+    """dst_from_src over their shared keyframes, or None where they cannot be compared or it
+    does not carry the shared cameras onto each other."""
+    fit = _fit(src, dst)
+    return fit[0] if fit is not None and fit[1] else None
+
+
+def agree(src: Poses, dst: Poses) -> bool | None:
+    """Whether one similarity carries the shared cameras of two maps of the same keyframes onto
+    each other; None where too few are shared to say."""
+    fit = _fit(src, dst)
+    return None if fit is None else fit[1]
 
 
 def merge_overlapping(models: list[pycolmap.Reconstruction]) -> list[int]:

@@ -49,7 +49,7 @@ from .colmap_map import (
 )
 from .keyframes import MIN_CORNERS, KeyframeOptions, Keyframes, select_keyframes
 from .lens_choice import BoardScan, LensChoice, choose_lens, held_to_range, priors, rounded
-from .merge import camera_poses, merge_overlapping, similarity
+from .merge import agree, camera_poses, merge_overlapping
 from .ply import write_ply
 from .register import KeyView, register_frames
 from .trajectory import INTERPOLATED, LOST, SOLVED, Trajectory, build_trajectory
@@ -64,6 +64,9 @@ REGISTER_FPS = 30.0
 #: How far (a fraction) refining a GoPro table lens may move its focal length: cameras of a
 #: model differ by a percent or two; more means the map bent the lens to fit something else.
 MAX_UNIT_FOCAL = 0.05
+#: Where a GoPro table lens's two maps disagree, the share of the other's keyframes the map
+#: that reprojects better must hold to be kept (``keeps_refined``).
+BENT_MAP_MIN_SHARE = 0.5
 #: Below this fraction of frames with a pose the result is not a trajectory.
 MIN_REGISTERED = 0.2
 _TEXTURE_FIX = ("Film a scene with visible detail (not bare walls) in good light, keep the lens uncovered, "
@@ -207,7 +210,8 @@ def _unit_refined(keys: Keyframes, work: Path, models: list[pycolmap.Reconstruct
                   size: tuple[int, int], options: MapOptions, seconds: dict[str, float], report: Report,
                   token: pycolmap.CancellationToken | None) -> tuple[list[pycolmap.Reconstruction], LensChoice]:
     """A GoPro table lens's map, and the same keyframes mapped again with its focal length
-    refined: the one that holds more keyframes, then reprojects better, is kept.
+    refined: the one ``keeps_refined`` chooses, by the keyframes each holds, how well each
+    reprojects them and whether the two agree.
 
     The table holds a model's published calibration, and one camera differs from it by a
     percent or two in focal length. Through such a unit a fixed table lens broke one synthetic
@@ -222,29 +226,34 @@ def _unit_refined(keys: Keyframes, work: Path, models: list[pycolmap.Reconstruct
     refined = _remap(keys, work, MapCamera(table, refine_focal=True), options, seconds, report, token)
     moved = lens_of(next(iter(refined[0].cameras.values()))).fx / table.fx - 1.0 if refined else None
     (fixed_keys, fixed_error), (refined_keys, refined_error) = map_quality(models), map_quality(refined)
-    agree = bool(models and refined) and similarity(camera_poses(refined[0]), camera_poses(models[0])) is not None
-    kept = keeps_refined(moved, (fixed_keys, fixed_error), (refined_keys, refined_error), agree)
-    record = {"maps_agree": agree, "keyframes": refined_keys, "error_px": _rounded_error(refined_error), "fixed_keyframes": fixed_keys,
-              "fixed_error_px": _rounded_error(fixed_error), "focal_moved": None if moved is None else round(moved, 4),
-              "kept": kept}
+    maps_agree = agree(camera_poses(refined[0]), camera_poses(models[0])) if models and refined else None
+    kept = keeps_refined(moved, (fixed_keys, fixed_error), (refined_keys, refined_error), maps_agree)
+    record = {"maps_agree": maps_agree, "keyframes": refined_keys, "error_px": _rounded_error(refined_error),
+              "fixed_keyframes": fixed_keys, "fixed_error_px": _rounded_error(fixed_error),
+              "focal_moved": None if moved is None else round(moved, 4), "kept": kept}
     return (refined if kept else models), LensChoice(choice.lens, choice.source, {**choice.details, "focal_refined": record})
 
 
 def keeps_refined(focal_moved: float | None, fixed: tuple[int, float], refined: tuple[int, float],
-                  agree: bool = True) -> bool:
+                  maps_agree: bool | None = None) -> bool:
     """Whether the map with the table's focal length refined replaces the fixed one: its focal
     length moved (a fraction; None: no map) within MAX_UNIT_FOCAL, and it holds more keyframes
     or as many with a lower mean reprojection error (``map_quality``'s pairs).
 
-    Where the two maps' largest models do not ``agree`` (no similarity carries one's shared
-    cameras onto the other's), one of them is bent, and holding more keyframes says nothing
-    about which: a bent map can hold more by bending round them (a street walk's refined map
-    held 100 of 122 keyframes against 78 with its scale ten times smaller over the board than
-    over the walk). Then the map that explains its keyframes better is kept."""
+    Where the two maps' largest models disagree (``maps_agree`` False: no similarity carries
+    one's shared cameras onto the other's), one of them is bent, and holding more keyframes
+    says little about which: a bent map can hold more by bending round them (a street walk's
+    refined map held 100 of 122 keyframes against 78 with its scale ten times smaller over
+    the board than over the walk). Then the map that explains its keyframes better is kept,
+    so long as it holds BENT_MAP_MIN_SHARE of the other's keyframes: a small fragment of a
+    broken map reprojects well because it is small. None (too few shared keyframes to
+    compare) is judged as agreement."""
     if focal_moved is None or abs(focal_moved) > MAX_UNIT_FOCAL:
         return False
-    if not agree:
-        return refined[1] < fixed[1]
+    if maps_agree is False:
+        if refined[1] < fixed[1]:
+            return refined[0] >= BENT_MAP_MIN_SHARE * fixed[0]
+        return fixed[0] < BENT_MAP_MIN_SHARE * refined[0]
     return (refined[0], -refined[1]) > (fixed[0], -fixed[1])
 
 
