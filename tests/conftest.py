@@ -64,6 +64,21 @@ def demo_clip():
 
 
 @pytest.fixture(scope="session")
+def demo_keyframes():
+    """Renders the demo clip (30 fps) into a folder and picks its keyframes at 640 x 360, into
+    ``folder / "images"``: what tests of the keyframe map build on."""
+    from mee_addon.synth.demo_clip import render_demo_clip
+    from mee_addon.tracking.keyframes import Keyframes, select_keyframes
+
+    def render(folder: Path, seconds: float, seed: int) -> Keyframes:
+        render_demo_clip(folder / "clip.mp4", seconds, seed=seed)
+        (folder / "images").mkdir()
+        return select_keyframes(folder / "clip.mp4", (640, 360), folder / "images", int(round(seconds * 30)), 30.0)
+
+    return render
+
+
+@pytest.fixture(scope="session")
 def demo_motion_set():
     """The demo clip as F_est's training data: one clip of arrays, as ``estimation.dataset`` caches them."""
     import numpy as np

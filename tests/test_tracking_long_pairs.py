@@ -6,18 +6,14 @@ import pycolmap
 import pytest
 
 from mee_addon.lens import Lens
-from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
-from mee_addon.tracking.keyframes import select_keyframes
 from mee_addon.tracking.solve import SolveOptions
 
 
 @pytest.fixture(scope="module")
-def keyframes(tmp_path_factory):
+def keyframes(tmp_path_factory, demo_keyframes):
     work = tmp_path_factory.mktemp("long_pairs")
-    render_demo_clip(work / "clip.mp4", 4.0, seed=3)
-    (work / "images").mkdir()
-    keys = select_keyframes(work / "clip.mp4", (640, 360), work / "images", 120, 30.0)
+    keys = demo_keyframes(work, 4.0, seed=3)
     assert len(keys.names) >= 8
     return work, keys.names
 

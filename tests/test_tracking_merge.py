@@ -7,18 +7,14 @@ import pycolmap
 import pytest
 
 from mee_addon.lens import Lens
-from mee_addon.synth.demo_clip import render_demo_clip
 from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
-from mee_addon.tracking.keyframes import select_keyframes
 from mee_addon.tracking.merge import merge_overlapping
 
 
 @pytest.fixture(scope="module")
-def model(tmp_path_factory):
+def model(tmp_path_factory, demo_keyframes):
     work = tmp_path_factory.mktemp("merge")
-    render_demo_clip(work / "clip.mp4", 3.0, seed=2)
-    (work / "images").mkdir()
-    keys = select_keyframes(work / "clip.mp4", (640, 360), work / "images", 90, 30.0)
+    keys = demo_keyframes(work, 3.0, seed=2)
     models, _ = build_map(work / "images", keys.names, MapCamera(Lens.pinhole_from_fov(640, 360, 90.0), refine=True), work,
                           MapOptions(threads=1))
     assert models and models[0].num_reg_images() >= 6
