@@ -61,20 +61,27 @@ def _follow(frames: list[np.ndarray], start: np.ndarray) -> list[tuple[np.ndarra
     return out
 
 
-def _pnp(xy: np.ndarray, xyz: np.ndarray, camera: pycolmap.Camera, model: int) -> tuple[pycolmap.Rigid3d, int, int] | None:
-    """(pose, model, inliers) by RANSAC PnP, or None with too few inliers. The camera is the
-    map's, lens model included: pycolmap undistorts the keypoints to normalised rays before
-    solving, and measures the RANSAC error in pixels of the distorted image. pycolmap releases
-    the GIL, so frames are solved side by side."""
-    if len(xy) < MIN_INLIERS:
+def solve_pnp(xy: np.ndarray, xyz: np.ndarray, camera: pycolmap.Camera,
+              min_inliers: int = MIN_INLIERS) -> tuple[pycolmap.Rigid3d, np.ndarray] | None:
+    """cam_from_world by RANSAC PnP and which matches are its inliers, or None with fewer than
+    ``min_inliers``. The camera is the map's, lens model included: pycolmap undistorts the
+    keypoints to normalised rays before solving, and measures the RANSAC error in pixels of
+    the distorted image. pycolmap releases the GIL, so frames are solved side by side."""
+    if len(xy) < min_inliers:
         return None
     estimation = pycolmap.AbsolutePoseEstimationOptions()
     estimation.ransac.max_error = MAX_ERROR_PX
     estimation.ransac.random_seed = SEED
     found = pycolmap.estimate_and_refine_absolute_pose(xy, xyz, camera, estimation)
-    if found is None or found["num_inliers"] < MIN_INLIERS:
+    if found is None or found["num_inliers"] < min_inliers:
         return None
-    return found["cam_from_world"], model, int(found["num_inliers"])
+    return found["cam_from_world"], np.asarray(found["inlier_mask"], bool)
+
+
+def _pnp(xy: np.ndarray, xyz: np.ndarray, camera: pycolmap.Camera, model: int) -> tuple[pycolmap.Rigid3d, int, int] | None:
+    """(pose, model, inliers) of a frame between keyframes (``solve_pnp``)."""
+    found = solve_pnp(xy, xyz, camera)
+    return None if found is None else (found[0], model, int(found[1].sum()))
 
 
 def _interval(frames: list[np.ndarray], wanted: list[bool], first: KeyView | None, last: KeyView | None,

@@ -52,6 +52,7 @@ from .lens_choice import BoardScan, LensChoice, choose_lens, held_to_range, prio
 from .merge import agree, camera_poses, merge_overlapping
 from .ply import write_ply
 from .register import KeyView, register_frames
+from .relocalise import Relocalised, relocalise
 from .trajectory import INTERPOLATED, LOST, SOLVED, Trajectory, build_trajectory
 
 WORK_WIDTH = 640
@@ -116,19 +117,18 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     warnings: list[str] = []
     map_options = MapOptions(options.features, options.overlap, threads)
     with tempfile.TemporaryDirectory(prefix="mee_slam.") as tmp:
-        keys, models, attempt, choice = _mapped(video, size, info, intrinsics, options, map_options, Path(tmp), seconds,
-                                                warnings, report, token)
+        keys, models, attempt, choice, database = _mapped(video, size, info, intrinsics, options, map_options, Path(tmp),
+                                                          seconds, warnings, report, token)
+        if not models:
+            raise InputError(video, f"none of its {len(keys.names)} keyframes could be mapped (median "
+                             f"{int(np.median(keys.corners))} corners a keyframe): too little texture or motion", _TEXTURE_FIX)
+        clock = time.perf_counter()
+        report(0.7, "placing the keyframes the map left out")
+        relocalised = relocalise(database, keys.names, models[0], options.tracked_points)
+        seconds["relocalise"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    if not models:
-        raise InputError(video, f"none of its {len(keys.names)} keyframes could be mapped (median "
-                         f"{int(np.median(keys.corners))} corners a keyframe): too little texture or motion", _TEXTURE_FIX)
     segment_of = np.array(merge_overlapping(models))
-    frame_of = dict(zip(keys.names, keys.indices.tolist(), strict=True))
-    views: dict[int, KeyView] = {}
-    for number, model in enumerate(models):
-        poses = keyframe_poses(model)
-        for name, (xy, xyz) in keyframe_observations(model, options.tracked_points).items():
-            views.setdefault(frame_of[name], KeyView(number, poses[name], xy, xyz))
+    views = _key_views(models, relocalised, dict(zip(keys.names, keys.indices.tolist(), strict=True)), options.tracked_points)
     cameras = [next(iter(m.cameras.values())) for m in models]
     stride = registration_stride(info.fps, options.register_fps)
     reg = register_frames(video, size, keys, views, cameras, threads, lambda f, m: report(0.7 + 0.28 * f, m), stride)
@@ -148,7 +148,7 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     report(1.0, "camera solved")
     return {
         "frames": info.frames, "fps": info.fps, "working_size": list(size), "keyframes": len(keys.names),
-        "mapped_keyframes": len(views), "blank_frames": len(keys.blank), "map_attempts": attempt, "models": len(models),
+        "mapped_keyframes": len(views), "relocalised_keyframes": sorted(relocalised), "blank_frames": len(keys.blank), "map_attempts": attempt, "models": len(models),
         "models_merged": int(np.sum(segment_of != np.arange(len(models)))),
         "solved_fraction": float(np.mean(traj.status == SOLVED)),
         "interpolated_fraction": float(np.mean(traj.status == INTERPOLATED)), "registered_fraction": registered,
@@ -157,6 +157,22 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         "K": lens.K.tolist(), "pass_seconds": {k: round(v, 2) for k, v in seconds.items()}, "threads": threads,
         "stabilisation": {"stabilised": info.stabilised, **body.record}, "warnings": warnings,
     }
+
+
+def _key_views(models: list[pycolmap.Reconstruction], relocalised: dict[str, Relocalised], frame_of: dict[str, int],
+               limit: int) -> dict[int, KeyView]:
+    """Each placed keyframe's view by video frame: as the main model holds it, else as
+    relocalised into the main model, else as the first other model holding it; a keyframe in
+    the main model's coordinates joins the trajectory the calibration aligns."""
+    views: dict[int, KeyView] = {}
+    for number, model in enumerate(models):
+        poses = keyframe_poses(model)
+        for name, (xy, xyz) in keyframe_observations(model, limit).items():
+            views.setdefault(frame_of[name], KeyView(number, poses[name], xy, xyz))
+        if number == 0:
+            for name, placed in relocalised.items():
+                views.setdefault(frame_of[name], KeyView(0, placed.pose, placed.xy, placed.xyz))
+    return views
 
 
 def _camera_report(camera: pycolmap.Camera, lens: Lens, choice: LensChoice) -> dict:
@@ -180,11 +196,12 @@ def denser(options: KeyframeOptions) -> KeyframeOptions:
 def _mapped(video: str | os.PathLike, size: tuple[int, int], info: VideoInfo, intrinsics: dict | None,
             options: SolveOptions, map_options: MapOptions, work: Path, seconds: dict[str, float], warnings: list[str],
             report: Report, token: pycolmap.CancellationToken | None
-            ) -> tuple[Keyframes, list[pycolmap.Reconstruction], int, LensChoice]:
+            ) -> tuple[Keyframes, list[pycolmap.Reconstruction], int, LensChoice, Path]:
     """Passes 1 and 2: keyframes (the board looked for on the way), the lens, and the map; once
     more with denser keyframes when the map holds too few of them, and once more with the lens
     fixed at a bound when self-calibration left the plausible range (a warning says so). The
-    keyframes, the map, which attempt made it, and the lens choice."""
+    keyframes, the map, which attempt made it, the lens choice, and the COLMAP database of
+    the keyframes' features."""
     board = BoardScan(info) if intrinsics is None else None
     keys = _keyframes(video, size, info, options.keyframes, work / "first", seconds, report, board)
     choice = choose_lens(video, info, intrinsics, board)
@@ -203,7 +220,7 @@ def _mapped(video: str | os.PathLike, size: tuple[int, int], info: VideoInfo, in
                             "(docs/charuco-board.md), or use a GoPro the lens table knows")
             choice = LensChoice(held.scaled(info.width, info.height), choice.source, {**choice.details, "held_at": bounds})
             models = _remap(keys, images, MapCamera(held), map_options, seconds, report, token)
-    return keys, models, attempt, choice
+    return keys, models, attempt, choice, images / "database.db"
 
 
 def _unit_refined(keys: Keyframes, work: Path, models: list[pycolmap.Reconstruction], choice: LensChoice,
