@@ -8,7 +8,7 @@ import pytest
 
 from mee_addon.lens import Lens
 from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
-from mee_addon.tracking.merge import merge_overlapping
+from mee_addon.tracking.merge import agree, camera_poses, merge_overlapping
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +39,7 @@ def test_overlapping_parts_are_merged_exactly(model):
     first, second = _keep(model, set(names[:cut + 2])), _keep(model, set(names[cut - 2:]))
     moved = pycolmap.Sim3d(2.5, pycolmap.Rotation3d(np.array([0.3, -0.2, 1.0])), np.array([1.0, -4.0, 0.5]))
     second.transform(moved)
+    assert agree(camera_poses(second), camera_poses(first)) is True  # JSON's true, not numpy's
     assert merge_overlapping([first, second]) == [0, 0]
     truth = _centres(model)
     for name, centre in _centres(second).items():
@@ -50,6 +51,7 @@ def test_parts_without_shared_keyframes_stay_segments(model):
     cut = len(names) // 2
     first, second = _keep(model, set(names[:cut])), _keep(model, set(names[cut:]))
     before = _centres(second)
+    assert agree(camera_poses(second), camera_poses(first)) is None  # nothing shared to compare
     assert merge_overlapping([first, second]) == [0, 1]
     assert all(np.allclose(before[n], c) for n, c in _centres(second).items())
 
@@ -68,5 +70,6 @@ def test_parts_whose_shared_keyframes_disagree_stay_segments(model, turn):
         image = next(i for i in second.images.values() if i.name == name)
         second.frame(image.frame_id).rig_from_world = bent.frame(image.frame_id).rig_from_world
     before = _centres(second)
+    assert agree(camera_poses(second), camera_poses(first)) is False
     assert merge_overlapping([first, second]) == [0, 1]
     assert all(np.allclose(before[n], c) for n, c in _centres(second).items())

@@ -59,7 +59,8 @@ def _fit(src: Poses, dst: Poses) -> tuple[pycolmap.Sim3d, bool] | None:
     centre_misfit = np.sqrt(np.mean(np.sum((scale * a @ R.T + shift - b) ** 2, axis=1)))
     turned = rot.matrix_angle(R @ np.array([src[n][0] for n in shared]), np.array([dst[n][0] for n in shared]))
     rotation_misfit = float(np.degrees(np.sqrt(np.mean(turned**2))))
-    fits = centre_misfit <= MAX_CENTRE_MISFIT * radius_b and rotation_misfit <= MAX_ROTATION_MISFIT_DEG
+    # A Python bool: it goes into the stage's JSON record (``maps_agree``), which numpy's bool breaks.
+    fits = bool(centre_misfit <= MAX_CENTRE_MISFIT * radius_b and rotation_misfit <= MAX_ROTATION_MISFIT_DEG)
     return pycolmap.Sim3d(scale, pycolmap.Rotation3d(R), shift), fits
 
 
