@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..artefacts import read_calibration
+from ..artefacts import CalibrationSummary, read_calibration
 from ..estimation.floor import update_floor
 from ..estimation.frame_rate import to_model_clock, to_video_frames
 from ..estimation.inputs import read_calibrated
@@ -26,6 +26,25 @@ from ..tracking.ply import read_ply
 from .stage import StageRun
 
 TOES = [SMPL_JOINTS.index("left_foot"), SMPL_JOINTS.index("right_foot")]
+#: The protocol's segments in which the performer stands with the camera on the head. In the
+#: rest of it the camera lies on the board, a table's height below, or is carried there.
+STANDING_SEGMENTS = ("tpose", "still")
+
+
+def standing_frames(calibration: CalibrationSummary | None, times: np.ndarray, performance_start: int) -> np.ndarray:
+    """The frames whose head heights give the performer's stature: those in the standing
+    segments calibration found, else every frame before the performance.
+
+    The median of every frame before the performance counted the board placements too; on a
+    street take whose first 9 seconds SLAM had lost, more than half of those frames held the
+    head at the board's height, and the performer came out 0.75 m tall."""
+    standing = np.zeros(len(times), dtype=bool)
+    segments = calibration.segments if calibration is not None else {}
+    for name in STANDING_SEGMENTS:
+        if name in segments:
+            standing |= (times >= segments[name].start_s) & (times <= segments[name].end_s)
+    standing[performance_start:] = False
+    return np.flatnonzero(standing) if standing.any() else np.arange(max(performance_start, 1))
 
 
 def world_points(folder: Path) -> np.ndarray | None:
@@ -57,8 +76,8 @@ def run(run: StageRun) -> dict:
     inputs, model_times = to_model_clock(video_inputs, times)
     performance_start = int(np.searchsorted(model_times, times[video_performance_start] - 1e-9))
     estimator = Estimator()
-    # The performer stands during the protocol, before the performance.
-    skeleton, toe_height = estimator.performer(inputs.head_pos[: max(performance_start, 1), 2])
+    standing = standing_frames(read_calibration(run.folder), model_times, performance_start)
+    skeleton, toe_height = estimator.performer(inputs.head_pos[standing, 2])
     run.report(0.2, "estimating the motion")
     estimate = estimator.estimate(inputs)
     points = world_points(run.folder)
