@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import pycolmap
 import pytest
 
 from mee_addon.lens import Lens
@@ -32,21 +33,23 @@ def _centre(pose) -> np.ndarray:
 
 
 def test_a_keyframe_taken_out_of_the_map_is_put_back_where_it_was(mapped):
-    work, names, model, middle = mapped
+    work, names, mapped_model, middle = mapped
+    model = pycolmap.Reconstruction(mapped_model)  # the fixture's own stays whole for the other test
     image = next(i for i in model.images.values() if i.name == middle)
     truth = image.cam_from_world()
     extent = np.ptp([_centre(i.cam_from_world()) for i in model.images.values() if i.has_pose], axis=0).max()
     model.deregister_frame(image.frame_id)
-    placed = relocalise(work / "database.db", names, model, limit=150)
+    placed = relocalise(work / "database.db", [middle], model, limit=150)
     assert middle in placed
     found = placed[middle]
     turn = np.degrees(np.arccos(np.clip((np.trace(found.pose.rotation.matrix().T @ truth.rotation.matrix()) - 1) / 2, -1, 1)))
     assert turn < 0.5
     assert np.linalg.norm(_centre(found.pose) - _centre(truth)) < 0.02 * extent
-    assert 100 <= len(found.xy) <= 150 and found.xy.shape == (len(found.xyz), 2)
+    assert len(found.xy) == 150 and found.xy.shape == (len(found.xyz), 2)
+    assert len({tuple(p) for p in found.xyz}) == len(found.xyz)  # no map point counted twice
 
 
 def test_a_mirrored_view_of_the_same_room_is_left_out(mapped):
     work, names, model, _ = mapped
     assert MIRRORED not in {i.name for i in model.images.values() if i.has_pose}
-    assert MIRRORED not in relocalise(work / "database.db", names, model, limit=150)
+    assert relocalise(work / "database.db", [MIRRORED], model, limit=150) == {}

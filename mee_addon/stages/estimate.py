@@ -26,23 +26,25 @@ from ..tracking.ply import read_ply
 from .stage import StageRun
 
 TOES = [SMPL_JOINTS.index("left_foot"), SMPL_JOINTS.index("right_foot")]
-#: The protocol's segments in which the performer stands with the camera on the head. In the
-#: rest of it the camera lies on the board, a table's height below, or is carried there.
-STANDING_SEGMENTS = ("tpose", "still")
+#: The protocol's segments in which the performer stands with the camera on the head, the
+#: first found used: the stillness (10 s, after the camera is back on the head), else the
+#: T-pose (3.5 s, at the very start, where SLAM is likeliest to have lost the head). In the
+#: rest of the protocol the camera lies on the board, a table's height below, or is carried there.
+STANDING_SEGMENTS = ("still", "tpose")
 
 
 def standing_frames(calibration: CalibrationSummary | None, times: np.ndarray, performance_start: int) -> np.ndarray:
-    """The frames whose head heights give the performer's stature: those in the standing
-    segments calibration found, else every frame before the performance.
+    """The frames whose head heights give the performer's stature: those of the first standing
+    segment calibration found, else every frame before the performance.
 
     The median of every frame before the performance counted the board placements too; on a
     street take whose first 9 seconds SLAM had lost, more than half of those frames held the
     head at the board's height, and the performer came out 0.75 m tall."""
     standing = np.zeros(len(times), dtype=bool)
     segments = calibration.segments if calibration is not None else {}
-    for name in STANDING_SEGMENTS:
-        if name in segments:
-            standing |= (times >= segments[name].start_s) & (times <= segments[name].end_s)
+    found = next((segments[name] for name in STANDING_SEGMENTS if name in segments), None)
+    if found is not None:
+        standing = (times >= found.start_s) & (times <= found.end_s)
     standing[performance_start:] = False
     return np.flatnonzero(standing) if standing.any() else np.arange(max(performance_start, 1))
 

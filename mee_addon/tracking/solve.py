@@ -124,7 +124,8 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
                              f"{int(np.median(keys.corners))} corners a keyframe): too little texture or motion", _TEXTURE_FIX)
         clock = time.perf_counter()
         report(0.7, "placing the keyframes the map left out")
-        relocalised = relocalise(database, keys.names, models[0], options.tracked_points)
+        held = {image.name for model in models for image in model.images.values() if image.has_pose}
+        relocalised = relocalise(database, [n for n in keys.names if n not in held], models[0], options.tracked_points)
         seconds["relocalise"] = time.perf_counter() - clock
     clock = time.perf_counter()
     segment_of = np.array(merge_overlapping(models))
@@ -161,17 +162,14 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
 
 def _key_views(models: list[pycolmap.Reconstruction], relocalised: dict[str, Relocalised], frame_of: dict[str, int],
                limit: int) -> dict[int, KeyView]:
-    """Each placed keyframe's view by video frame: as the main model holds it, else as
-    relocalised into the main model, else as the first other model holding it; a keyframe in
-    the main model's coordinates joins the trajectory the calibration aligns."""
-    views: dict[int, KeyView] = {}
+    """Each placed keyframe's view by video frame: as the first model holding it holds it, and
+    the keyframes no model held as relocalised into the main one, whose coordinates the
+    calibration aligns."""
+    views = {frame_of[name]: KeyView(0, placed.pose, placed.xy, placed.xyz) for name, placed in relocalised.items()}
     for number, model in enumerate(models):
         poses = keyframe_poses(model)
         for name, (xy, xyz) in keyframe_observations(model, limit).items():
             views.setdefault(frame_of[name], KeyView(number, poses[name], xy, xyz))
-        if number == 0:
-            for name, placed in relocalised.items():
-                views.setdefault(frame_of[name], KeyView(0, placed.pose, placed.xy, placed.xyz))
     return views
 
 
