@@ -144,7 +144,8 @@ def _train(args: argparse.Namespace) -> dict:
                               **{k: v for k, v in (("dropout", args.dropout), ("weight_decay", args.weight_decay),
                                                    ("velocity_weight", args.velocity_weight),
                                                    ("input_dropout", args.input_dropout),
-                                                   ("protocol_sessions", args.protocol_sessions)) if v is not None})
+                                                   ("protocol_sessions", args.protocol_sessions),
+                                                   ("width", args.width)) if v is not None})
 
 
 def _count(text: str) -> int:
@@ -166,6 +167,20 @@ def _share(text: str) -> float:
         value = -1.0
     if not 0.0 <= value < 1.0:
         raise argparse.ArgumentTypeError(f"{text!r} is not a share (a number from 0 up to but not including 1)")
+    return value
+
+
+def _width(text: str) -> int:
+    """A model width: a positive multiple of the attention heads, so each head gets a whole share."""
+    from .estimation.model import ModelConfig
+
+    heads = ModelConfig.heads
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value <= 0 or value % heads:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a width: it must be a positive multiple of {heads}")
     return value
 
 
@@ -307,6 +322,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--protocol-sessions", type=_count, default=None, metavar="N",
                    help="calibration-protocol sessions added to the training clips (default 20; 0 for none, as "
                         "every model before run E, weights README)")
+    p.add_argument("--width", type=_width, default=None, metavar="N",
+                   help="the transformers' width, feed-forward twice it (default 128; a multiple of the 4 heads)")
     p.set_defaults(run=_train)
 
     p = sub.add_parser("train-manifold", help="train F_opt's motion manifold (the autoencoder) on F_est's training clips (CPU, under an hour)")

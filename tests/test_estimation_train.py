@@ -92,3 +92,15 @@ def test_train_refuses_a_negative_count_of_protocol_sessions_before_reading_the_
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert "--protocol-sessions: '-2' is not a count" in done.stderr and not out.exists()
+
+
+@pytest.mark.parametrize("width", ["130", "0", "wide"])
+def test_train_refuses_a_width_the_attention_heads_cannot_share_before_reading_the_archive(tmp_path, width):
+    import subprocess
+    import sys
+
+    out = tmp_path / "fest.safetensors"
+    done = subprocess.run([sys.executable, "-m", "mee_addon", "train", "--out", str(out), "--width", width],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert f"--width: '{width}' is not a width: it must be a positive multiple of 4" in done.stderr and not out.exists()

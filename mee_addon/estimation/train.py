@@ -354,7 +354,8 @@ def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Rec
                        two_stage: bool = True, archive: str | None = None, threads: int = 2,
                        augment: set[str] | None = None, dropout: float = DEFAULT_DROPOUT, weight_decay: float = Recipe.weight_decay,
                        velocity_weight: float = Recipe.velocity_weight, unseen_styles: tuple[str, ...] | None = None,
-                       protocol_sessions: int = Recipe.protocol_sessions, input_dropout: float = 0.0) -> dict:
+                       protocol_sessions: int = Recipe.protocol_sessions, input_dropout: float = 0.0,
+                       width: int = ModelConfig.width) -> dict:
     """What ``python -m mee_addon train`` runs: the cached data, the split (dataset 1's
     ``unseen_styles`` held out, the fixed three by default), the recipe with the named
     augmentations (all of them by default)."""
@@ -363,7 +364,8 @@ def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Rec
     torch.set_num_threads(threads)
     data = dataset.load(archive or dataset.DEFAULT_ARCHIVE)
     train_set, val_sets = data.split_validation(unseen_styles)
-    cfg = ModelConfig(dual=dual, two_stage=two_stage, dropout=dropout, input_dropout=input_dropout)
+    cfg = ModelConfig(dual=dual, two_stage=two_stage, dropout=dropout, input_dropout=input_dropout,
+                      width=width, feedforward=2 * width)
     recipe = recipe_with(set(AUGMENT_PARTS) if augment is None else augment, steps=steps, seed=seed,
                          weight_decay=weight_decay, velocity_weight=velocity_weight, protocol_sessions=protocol_sessions)
     return train(train_set, val_sets, out, cfg, recipe, minutes, log=lambda m: print(m, flush=True))
