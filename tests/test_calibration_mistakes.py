@@ -120,6 +120,36 @@ def test_camera_placements_out_of_order_are_reported_and_fitted(variant):
     assert evaluate_take(variant)["head_pos_err_cm"] < 2.0
 
 
+def _lose_camera_on(folder, marks: list[str]) -> None:
+    """camera.npz as SLAM would leave it had it lost the camera while it lay on ``marks``."""
+    with np.load(folder / "gt.npz") as gt:
+        spans = dict(zip([str(n) for n in gt["segment_names"]], gt["segment_times"], strict=True))
+    with np.load(folder / "camera.npz") as camera:
+        arrays = dict(camera)
+    for mark in marks:
+        start, end = spans[mark]
+        arrays["status"][(arrays["time_s"] >= start - 0.3) & (arrays["time_s"] <= end + 0.3)] = 0
+    np.savez(folder / "camera.npz", **arrays)
+
+
+def test_a_placement_slam_lost_leaves_three_marks_to_align_by(variant):
+    _lose_camera_on(variant, ["mark_2"])
+    run_stage(variant, "calibrate")
+    (lost,) = findings(variant, "placement_untracked")
+    assert "not tracked while it lay on mark 2" in lost["message"] and "--segment mark_2=START:END" in lost["message"]
+    camera = json.loads((variant / "calibration.json").read_text())["camera"]
+    assert camera["placement_order"] == [1, 3, 4] and len(camera["placement_errors_cm"]) == 3
+    assert evaluate_take(variant)["head_pos_err_cm"] < 2.0
+
+
+def test_two_placements_slam_lost_stop_the_alignment_naming_the_first(variant):
+    _lose_camera_on(variant, ["mark_2", "mark_4"])
+    with pytest.raises(InputError) as caught:
+        run_stage(variant, "calibrate")
+    assert "has no tracked frame in camera placement 2" in str(caught.value)
+    assert "--segment mark_2=START:END" in str(caught.value)
+
+
 def test_a_take_without_board_measures_is_calibrated_on_the_protocols_board(variant):
     write_take(variant, dataclasses.replace(read_take_spec(variant), board=None))
     run_stage(variant, "calibrate")

@@ -126,15 +126,23 @@ class Placement:
     R_wc: np.ndarray  # (n, 3, 3)
 
 
-def placements(track: CameraTrack, segments: list[Segment]) -> list[Placement]:
-    found = []
-    for n, segment in enumerate(segments, start=1):
+#: Placements with tracked frames the alignment needs: any three of the four marks are off one
+#: line, so three still fix the similarity, less surely; a SLAM gap on one mark need not stop it.
+MIN_PLACEMENTS = 3
+
+
+def placements(track: CameraTrack, segments: list[Segment]) -> list[Placement | None]:
+    """Each placement's tracked frames, None for one with fewer than three; an error naming the
+    first such placement when fewer than MIN_PLACEMENTS are left."""
+    found: list[Placement | None] = []
+    for segment in segments:
         chosen = segment.contains(track.time_s, 0.2) & track.tracked
-        if chosen.sum() < 3:
-            raise InputError("camera.npz", f"has no tracked frame in camera placement {n} "
-                             f"({segment.start:.2f}-{segment.end:.2f} s)",
-                             f"Set it with --segment mark_{n}=START:END, or run SLAM again")
-        found.append(Placement(track.p_wc[chosen], track.R_wc[chosen]))
+        found.append(Placement(track.p_wc[chosen], track.R_wc[chosen]) if chosen.sum() >= 3 else None)
+    if sum(place is not None for place in found) < MIN_PLACEMENTS:
+        n = next(k for k, place in enumerate(found, start=1) if place is None)
+        raise InputError("camera.npz", f"has no tracked frame in camera placement {n} "
+                         f"({segments[n - 1].start:.2f}-{segments[n - 1].end:.2f} s)",
+                         f"Set it with --segment mark_{n}=START:END, or run SLAM again")
     return found
 
 

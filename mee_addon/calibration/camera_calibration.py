@@ -35,6 +35,7 @@ class AlignmentPlot:
     world_points: list[np.ndarray]
     targets: np.ndarray  # (4, 3) the marks' camera centres, world
     order: list[int]  # the mark (1-4) each placement was fitted to
+    numbers: list[int]  # each placement's number in the protocol (1-4): one SLAM lost is left out
 
 
 @dataclass(frozen=True)
@@ -84,13 +85,17 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     marks = [segments[name] for name in MARKS]
     every_model = align.load_camera_track(camera_npz)
     model = align.placement_model(every_model, marks)
-    places = align.placements(every_model.only_model(model), marks)
-    order, best_cost, protocol_cost = align.placement_order(places, targets)
-    findings = checks.placement_order(order, best_cost, protocol_cost)
-    used = order if findings else tuple(range(len(MARKS)))
+    found = align.placements(every_model.only_model(model), marks)
+    present = tuple(mark for mark, place in enumerate(found) if place is not None)
+    places = [place for place in found if place is not None]
+    order, best_cost, protocol_cost = align.placement_order(places, targets[list(present)])
+    order = tuple(present[k] for k in order)
+    findings = checks.placement_order(order, present, best_cost, protocol_cost)
+    used = order if findings else present
+    findings += checks.untracked_placements([mark for mark in range(len(MARKS)) if mark not in present])
     world_from_slam, errors = align.fit_similarity(places, targets[list(used)])
     plot = AlignmentPlot([p.p_wc for p in places], [world_from_slam.points(p.p_wc) for p in places], targets,
-                         [mark + 1 for mark in used])
+                         [mark + 1 for mark in used], [mark + 1 for mark in present])
     track, bridges = join_models(every_model, model, telemetry.gyro, world_from_slam.scale)
     track = track.only_model(model)
     bridges = [bridge.to_json() for bridge in bridges]

@@ -82,14 +82,28 @@ def board_moved(stream: ImuStream, clock_offset_s: float, search: BoardSearch, s
                     "record again, or set --segment board=START:END to a time both watches lay aligned")]
 
 
-def placement_order(order: tuple[int, ...], best_cost: float, protocol_cost: float) -> list[Finding]:
-    if order == tuple(range(len(order))) or protocol_cost < ORDER_MARGIN * best_cost or protocol_cost < ORDER_MIN_ERROR_M**2:
+def placement_order(order: tuple[int, ...], protocol: tuple[int, ...], best_cost: float, protocol_cost: float) -> list[Finding]:
+    """The placements fit the board best with the marks in ``order``, where the protocol says
+    ``protocol`` (the marks whose placements were tracked, in the protocol's order)."""
+    if order == protocol or protocol_cost < ORDER_MARGIN * best_cost or protocol_cost < ORDER_MIN_ERROR_M**2:
         return []
     said = ", ".join(str(mark + 1) for mark in order)
+    expected = ", ".join(str(mark + 1) for mark in protocol)
     return [Finding("placements_out_of_order", "warning",
                     f"the camera placements fit the board only in the order of marks {said} "
-                    f"({np.sqrt(protocol_cost) * 100:.0f} cm off in the order 1, 2, 3, 4, {np.sqrt(best_cost) * 100:.1f} cm in "
+                    f"({np.sqrt(protocol_cost) * 100:.0f} cm off in the order {expected}, {np.sqrt(best_cost) * 100:.1f} cm in "
                     f"this one); that order was used. If it is wrong, {REDO['mark']} and record again")]
+
+
+def untracked_placements(missing: list[int]) -> list[Finding]:
+    """Marks whose placement SLAM did not track: the board was aligned by the others."""
+    if not missing:
+        return []
+    said = " and ".join(f"mark {mark + 1}" for mark in missing)
+    return [Finding("placement_untracked", "warning",
+                    f"the camera was not tracked while it lay on {said}; the board was aligned by the other marks, "
+                    f"less surely. If the head looks off, {REDO['mark']}, or set the placement by hand with "
+                    f"--segment mark_{missing[0] + 1}=START:END")]
 
 
 def sync_quality(sync: ClockSync, side: str, swings_expected: int) -> list[Finding]:

@@ -160,8 +160,8 @@ def plot_alignment(path: str | os.PathLike, plot: AlignmentPlot) -> None:
     normal = np.linalg.svd(stacked - centre)[2]  # rows: the plane's two axes, then its normal
     for k, (slam, world) in enumerate(zip(plot.slam_points, plot.world_points, strict=True)):
         flat = (slam - centre) @ normal[:2].T
-        before.plot(flat[:, 0], flat[:, 1], ".", ms=2, label=f"placement {k + 1}")
-        after.plot(100 * world[:, 0], 100 * world[:, 1], ".", ms=2, label=f"placement {k + 1} -> mark {plot.order[k]}")
+        before.plot(flat[:, 0], flat[:, 1], ".", ms=2, label=f"placement {plot.numbers[k]}")
+        after.plot(100 * world[:, 0], 100 * world[:, 1], ".", ms=2, label=f"placement {plot.numbers[k]} -> mark {plot.order[k]}")
     after.plot(100 * plot.targets[:, 0], 100 * plot.targets[:, 1], "k+", ms=14, mew=1.5, label="board marks")
     before.set_title("camera placements, SLAM coordinates (their plane)", fontsize=9)
     after.set_title("aligned into the world: top view of the board (cm)", fontsize=9)
