@@ -142,12 +142,13 @@ def test_a_placement_slam_lost_leaves_three_marks_to_align_by(variant):
     assert evaluate_take(variant)["head_pos_err_cm"] < 2.0
 
 
-def test_two_placements_slam_lost_stop_the_alignment_naming_the_first(variant):
+def test_two_placements_slam_lost_stop_the_alignment_naming_both(variant):
     _lose_camera_on(variant, ["mark_2", "mark_4"])
     with pytest.raises(InputError) as caught:
         run_stage(variant, "calibrate")
-    assert "has no tracked frame in camera placement 2" in str(caught.value)
-    assert "--segment mark_2=START:END" in str(caught.value)
+    message = str(caught.value)
+    assert "has no tracked frame in camera placements 2 (" in message and "s), 4 (" in message
+    assert "Set them with --segment mark_2=START:END and --segment mark_4=START:END" in message
 
 
 def test_a_take_without_board_measures_is_calibrated_on_the_protocols_board(variant):

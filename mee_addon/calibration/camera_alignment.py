@@ -132,17 +132,19 @@ MIN_PLACEMENTS = 3
 
 
 def placements(track: CameraTrack, segments: list[Segment]) -> list[Placement | None]:
-    """Each placement's tracked frames, None for one with fewer than three; an error naming the
-    first such placement when fewer than MIN_PLACEMENTS are left."""
+    """Each placement's tracked frames, None for one with fewer than three; an error naming
+    every such placement, so one run says all there is to set, when fewer than
+    MIN_PLACEMENTS are left."""
     found: list[Placement | None] = []
     for segment in segments:
         chosen = segment.contains(track.time_s, 0.2) & track.tracked
         found.append(Placement(track.p_wc[chosen], track.R_wc[chosen]) if chosen.sum() >= 3 else None)
     if sum(place is not None for place in found) < MIN_PLACEMENTS:
-        n = next(k for k, place in enumerate(found, start=1) if place is None)
-        raise InputError("camera.npz", f"has no tracked frame in camera placement {n} "
-                         f"({segments[n - 1].start:.2f}-{segments[n - 1].end:.2f} s)",
-                         f"Set it with --segment mark_{n}=START:END, or run SLAM again")
+        lost = [n for n, place in enumerate(found, start=1) if place is None]
+        spans = ", ".join(f"{n} ({segments[n - 1].start:.2f}-{segments[n - 1].end:.2f} s)" for n in lost)
+        fixes = " and ".join(f"--segment mark_{n}=START:END" for n in lost)
+        raise InputError("camera.npz", f"has no tracked frame in camera placement{'s' if len(lost) > 1 else ''} {spans}",
+                         f"Set {'them' if len(lost) > 1 else 'it'} with {fixes}, or run SLAM again")
     return found
 
 
