@@ -149,7 +149,8 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     report(1.0, "camera solved")
     return {
         "frames": info.frames, "fps": info.fps, "working_size": list(size), "keyframes": len(keys.names),
-        "mapped_keyframes": len(views), "relocalised_keyframes": sorted(relocalised), "blank_frames": len(keys.blank), "map_attempts": attempt, "models": len(models),
+        "mapped_keyframes": len(views), "relocalised_keyframes": sorted(relocalised), "blank_frames": len(keys.blank),
+        "map_attempts": attempt, "models": len(models),
         "models_merged": int(np.sum(segment_of != np.arange(len(models)))),
         "solved_fraction": float(np.mean(traj.status == SOLVED)),
         "interpolated_fraction": float(np.mean(traj.status == INTERPOLATED)), "registered_fraction": registered,
