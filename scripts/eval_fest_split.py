@@ -1,6 +1,6 @@
 """F_est on both validation sets, ground-truth head: markdown tables of the metrics.
 
-Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--smooth S ...] [--other-body]
+Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--smooth S ...] [--other-body] [--mirrored]
                                          [--archive FILE] [--out TABLE.md] [--json]
 Reads the validation clips straight from the archive (the fixed split of
 ``mee_addon.estimation.dataset``: unseen styles, then other takes of seen styles), synthesises
@@ -8,7 +8,8 @@ their sensors, estimates each clip as one take and scores it over every frame. M
 frames of each set. ``--overlap`` scores each model with that many windows blended per frame,
 ``--smooth`` with its output smoothed over that many frames (a Gaussian's standard deviation);
 ``--other-body`` also scores the unseen styles performed by a body unlike the archive's
-performer (``OTHER_BODY``: taller, longer legs, shorter arms), the clips' own rotations on it.
+performer (``OTHER_BODY``: taller, longer legs, shorter arms), the clips' own rotations on it;
+``--mirrored`` performed left-handed, as their mirror images (``estimation.mirror``).
 The per-content rows are for the first model given; the unseen styles are also scored style by
 style for every model, since only a style no model trained on compares models fairly.
 """
@@ -32,7 +33,8 @@ from mee_addon.bvh import read_bvh  # noqa: E402
 from mee_addon.estimation import dataset  # noqa: E402
 from mee_addon.estimation.checkpoint import DEFAULT_WEIGHTS  # noqa: E402
 from mee_addon.estimation.evaluate import evaluate_motion  # noqa: E402
-from mee_addon.estimation.infer import DEFAULT_OVERLAP, DEFAULT_SMOOTH_FRAMES, Estimator  # noqa: E402
+from mee_addon.estimation.infer import DEFAULT_MIRROR, DEFAULT_OVERLAP, DEFAULT_SMOOTH_FRAMES, Estimator  # noqa: E402
+from mee_addon.estimation.mirror import mirror_motion  # noqa: E402
 from mee_addon.motion import Motion, resample_motion  # noqa: E402
 from mee_addon.retarget import retarget  # noqa: E402
 from mee_addon.skeleton import SMPL_JOINTS  # noqa: E402
@@ -77,17 +79,28 @@ def main() -> int:
     parser.add_argument("--overlap", nargs="*", type=int, default=[DEFAULT_OVERLAP], help="windows blended per frame")
     parser.add_argument("--smooth", nargs="*", type=float, default=[DEFAULT_SMOOTH_FRAMES],
                         help="the output's Gaussian smoothing, frames (0 for none)")
+    parser.add_argument("--mirror", nargs="*", type=int, default=[int(DEFAULT_MIRROR)],
+                        help="1: also estimate the mirror image and average the two (0: not)")
     parser.add_argument("--other-body", action="store_true", help="also score the unseen styles on another body")
+    parser.add_argument("--mirrored", action="store_true",
+                        help="also score the unseen styles performed left-handed (their mirror images; the first "
+                             "model's rig twists)")
     parser.add_argument("--archive", default=str(dataset.DEFAULT_ARCHIVE))
     parser.add_argument("--out", default=None, help="markdown file for the tables")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     models = dict(w.split("=", 1) for w in args.weights)
     estimators = {", ".join([label] + ([f"overlap {o}"] if len(args.overlap) > 1 else [])
-                            + ([f"smooth {s:g}"] if len(args.smooth) > 1 else [])): Estimator(path, overlap=o, smooth_frames=s)
-                  for label, path in models.items() for o in args.overlap for s in args.smooth}
+                            + ([f"smooth {s:g}"] if len(args.smooth) > 1 else [])
+                            + ([f"mirror {m}"] if len(args.mirror) > 1 else [])):
+                  Estimator(path, overlap=o, smooth_frames=s, mirror=bool(m))
+                  for label, path in models.items() for o in args.overlap for s in args.smooth for m in args.mirror}
     first = next(iter(estimators))
-    sets = [*dataset.VALIDATION_SETS] + (["unseen_styles_other_body"] if args.other_body else [])
+    twists = estimators[first].model.mirror_twists
+    if args.mirrored and not estimators[first].model.knows_mirror_twists:
+        parser.error(f"--mirrored needs the first model's rig twists, and {estimators[first].path} predates them")
+    sets = ([*dataset.VALIDATION_SETS] + (["unseen_styles_other_body"] if args.other_body else [])
+            + (["unseen_styles_mirrored"] if args.mirrored else []))
     rows: dict[str, dict[str, list[dict]]] = {s: defaultdict(list) for s in sets}
     per_content: dict[str, dict[str, list[dict]]] = {s: defaultdict(list) for s in sets}
     per_style: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
@@ -103,6 +116,8 @@ def main() -> int:
             variants = {kind: motion}
             if args.other_body and kind == "unseen_styles":
                 variants["unseen_styles_other_body"] = other_body(motion)
+            if args.mirrored and kind == "unseen_styles":
+                variants["unseen_styles_mirrored"] = mirror_motion(motion, twists)
             content = re.search(r"dataset-[12]_(.+?)_", Path(member.name).name).group(1)
             style = re.search(r"_([^_]+)_\d+\.bvh$", member.name).group(1)
             for name, clip in variants.items():

@@ -5,8 +5,9 @@ import math
 import pytest
 import torch
 
+from mee_addon.estimation.mirror import MIRROR, reflect_rotations
 from mee_addon.estimation.train import SensorNoise, _dropouts, _watch_errors, recipe_with
-from mee_addon.estimation.windows import MARGIN, MIRROR, SEGMENTS, MotionAugment, WindowSource, body_scales
+from mee_addon.estimation.windows import MARGIN, SEGMENTS, MotionAugment, WindowSource, body_scales
 from mee_addon.skeleton import SMPL_JOINTS
 
 AS_RECORDED = MotionAugment(0.0, 0.0, (1.5, 1.5), (1.0, 1.0))
@@ -42,6 +43,33 @@ def test_the_mirror_image_exchanges_left_and_right(source):
     assert torch.allclose(mirrored["acc"][:, :, 0], recorded["acc"][:, :, 1] * flip, atol=1e-3)
     assert torch.equal(mirrored["contacts"], recorded["contacts"].flip(-1))
     assert mirrored["mirrored"].all()
+
+
+def _degrees_between_means(a: torch.Tensor, b: torch.Tensor) -> float:
+    """The angle between the chordal means of two sets of rotations (N, 3, 3)."""
+    def mean(r):
+        u, _, vh = torch.linalg.svd(r.double().mean(0))
+        return u @ vh
+    cos = ((mean(a).T @ mean(b)).trace() - 1) / 2
+    return float(torch.rad2deg(torch.arccos(cos.clamp(-1, 1))))
+
+
+def test_the_mirror_image_keeps_the_rig_s_twists(source):
+    """The archive's rig turns the spine's first joint about 90 degrees and the collars about
+    their bones, unlike on the two sides; a mirror image's rotations follow the same rig (as a
+    left-handed performer's would), not the reflection of the other side's twist."""
+    starts = _starts(source)
+    recorded = source.gather(starts)
+    mirrored = source.augmented(starts, torch.Generator().manual_seed(0), MotionAugment(1.0, 0.0, (1.5, 1.5), (1.0, 1.0)))
+    for name in ("spine1", "left_collar", "left_elbow"):
+        j = SMPL_JOINTS.index(name)
+        plain = reflect_rotations(recorded["local"][:, :, MIRROR[j]]).reshape(-1, 3, 3)
+        assert _degrees_between_means(plain, recorded["local"][:, :, j].reshape(-1, 3, 3)) > 45, name
+        assert _degrees_between_means(mirrored["local"][:, :, j].reshape(-1, 3, 3),
+                                      recorded["local"][:, :, j].reshape(-1, 3, 3)) < 15, name
+    # The left watch reads the right wrist's rotation reflected, turned by the rig's wrist twist.
+    twist = source.twists[SMPL_JOINTS.index("left_wrist")]
+    assert torch.allclose(mirrored["glob"][:, :, 1], reflect_rotations(recorded["glob"][:, :, 2]) @ twist, atol=1e-4)
 
 
 def test_a_taller_performer_is_the_recorded_one_scaled_feet_on_the_floor(source):

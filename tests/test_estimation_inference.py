@@ -6,17 +6,21 @@ import dataclasses
 
 import numpy as np
 import pytest
+import torch
 from conftest import BANDAI_DIR
 
+from mee_addon import rotations_torch as rt
 from mee_addon.bvh import read_bvh
 from mee_addon.capture.imu_stream import smooth_acceleration
 from mee_addon.data import looped_demo_motion
 from mee_addon.errors import InputError
 from mee_addon.estimation import dataset
+from mee_addon.estimation.checkpoint import DEFAULT_WEIGHTS, load_checkpoint, save_checkpoint
 from mee_addon.estimation.evaluate import evaluate_motion
 from mee_addon.estimation.infer import Estimator, window_starts, window_weights
 from mee_addon.estimation.inputs import from_motion
 from mee_addon.estimation.metrics import motion_metrics
+from mee_addon.estimation.mirror import MIRROR, convention_twists, mirror_motion
 from mee_addon.evaluation import evaluate_take
 from mee_addon.imu_acceleration import finite_difference_acceleration
 from mee_addon.interpolation import Interpolation
@@ -131,6 +135,40 @@ def test_a_floor_raised_under_a_steady_head_moves_the_smoothed_hips_without_a_ju
     flat_z = estimator.estimate(inputs).root[:, 2]
     around = slice(step - 4, step + 5)
     assert np.abs(np.diff(root_z[around])).max() < np.abs(np.diff(flat_z[around])).max() + 0.02
+
+
+def _weights_with_twists(path, twists: torch.Tensor | None) -> str:
+    """The shipped weights, their rig twists replaced (None: as weights from before they were kept)."""
+    model, info = load_checkpoint(DEFAULT_WEIGHTS)
+    model.mirror_twists = torch.zeros(24, 3, 3) if twists is None else twists.float()
+    save_checkpoint(path, model, info)
+    return str(path)
+
+
+def test_a_left_handed_performance_is_estimated_as_the_mirror_image(tmp_path, validation_motion):
+    """With mirror averaging F_est has no handedness: the same performance done left-handed (its
+    mirror image in the rig's convention) is estimated as the mirror image of the estimate. Without
+    it the model's own bias shows as a difference of centimetres."""
+    twists = convention_twists(rt.quat_to_matrix(torch.tensor(validation_motion.local_rotations)),
+                               torch.tensor(validation_motion.skeleton.offsets))
+    weights = _weights_with_twists(tmp_path / "fest.safetensors", twists)
+    left_handed = mirror_motion(validation_motion, twists)
+    skeleton = validation_motion.skeleton
+    gaps = {}  # the mirror image's own bones: the rig's twists move each offset up to 2 mm
+    for mirror in (True, False):
+        estimator = Estimator(weights, mirror=mirror)
+        direct = estimator.estimate(from_motion(validation_motion)).motion(skeleton, 30.0).joint_positions()
+        mirrored = estimator.estimate(from_motion(left_handed)).motion(left_handed.skeleton, 30.0).joint_positions()
+        gaps[mirror] = np.linalg.norm(mirrored[:, MIRROR] * [-1, 1, 1] - direct, axis=-1).mean()
+    assert gaps[True] < 1e-4, gaps  # metres
+    assert gaps[False] > 0.01, gaps
+
+
+def test_mirror_averaging_with_weights_that_lack_the_rig_s_twists_says_so(tmp_path):
+    weights = _weights_with_twists(tmp_path / "old.safetensors", None)
+    with pytest.raises(InputError, match="mirror image"):
+        Estimator(weights, mirror=True)
+    assert Estimator(weights).mirror is False
 
 
 def _take_from_motion(folder, motion: Motion, still_frames: int = 30) -> None:

@@ -49,7 +49,10 @@ def read_checkpoint(path: str | os.PathLike, build: Callable[[str], Model], what
             meta = handle.metadata() or {}
         model = build(meta["config"])
         tensors = {k: v.float() if v.is_floating_point() else v for k, v in load_file(str(path)).items()}
-        model.load_state_dict(tensors)
+        loaded = model.load_state_dict(tensors, strict=False)
+        missing = sorted(set(loaded.missing_keys) - set(getattr(model, "OPTIONAL_BUFFERS", ())))
+        if missing or loaded.unexpected_keys:
+            raise RuntimeError(f"missing tensors {missing}, unexpected {sorted(loaded.unexpected_keys)}")
     except (KeyError, OSError, RuntimeError, ValueError, TypeError) as exc:
         raise InputError(path, f"is not a {what} checkpoint this version can read ({exc})", f"Train again with: {train_command}") from exc
     model.eval()

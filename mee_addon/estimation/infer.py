@@ -28,9 +28,10 @@ from ..errors import InputError
 from ..motion import Motion
 from ..skeleton import SMPL_JOINTS, SMPL_PARENTS, Skeleton
 from .checkpoint import DEFAULT_WEIGHTS, load_checkpoint
-from .dataset import FPS
-from .features import BODY_JOINTS, decode_world, input_features
+from .dataset import FPS, WRISTS
+from .features import BODY_JOINTS, HEAD, decode_world, input_features
 from .inputs import SensorInputs
+from .mirror import mirror_sensors, unmirror_estimate
 from .result import Estimate
 
 #: Windows blended per frame. Four (a window every 10 frames) against two: on the validation
@@ -44,6 +45,8 @@ DEFAULT_OVERLAP = 4
 #: 22.2, seen styles' 10.3 -> 10.7 and MPJPE 2.42 -> 2.45 cm (0.75 frames: 26.6 through the
 #: pipeline; 1.5: 26.4, the run's MPJVE rising).
 DEFAULT_SMOOTH_FRAMES = 1.0
+#: Whether each window is also estimated as its mirror image and the two averaged.
+DEFAULT_MIRROR = False
 #: The smoothing Gaussian's reach, in standard deviations (scipy's default, named so a stream
 #: knows how long a frame waits).
 SMOOTH_TRUNCATE = 4.0
@@ -64,12 +67,16 @@ class Estimator:
     """A loaded F_est checkpoint, ready to estimate whole takes."""
 
     def __init__(self, weights: str | os.PathLike | None = None, overlap: int = DEFAULT_OVERLAP,
-                 smooth_frames: float = DEFAULT_SMOOTH_FRAMES) -> None:
+                 smooth_frames: float = DEFAULT_SMOOTH_FRAMES, mirror: bool = DEFAULT_MIRROR) -> None:
         self.path = str(weights or DEFAULT_WEIGHTS)
+        self.mirror = bool(mirror)
         if not smooth_frames >= 0:
             raise ValueError(f"smooth_frames must be 0 (no smoothing) or more, not {smooth_frames}")
         self.smooth_frames = float(smooth_frames)
         self.model, self.info = load_checkpoint(self.path)
+        if self.mirror and not self.model.knows_mirror_twists:
+            raise InputError(self.path, "these weights were trained before F_est kept its rig's mirror twists, "
+                             "so they cannot estimate a take's mirror image", "Estimate without mirror averaging (mirror=False)")
         self.window = self.model.cfg.window
         if self.window % overlap or overlap < 2:
             raise ValueError(f"overlap must divide the window ({self.window}) and be at least 2")
@@ -108,18 +115,15 @@ class Estimator:
         arrays = [torch.from_numpy(np.asarray(a, dtype=np.float32)) for a in (head_pos, inputs.head_rot, inputs.wrist_rot, inputs.wrist_acc)]
         for chunk in np.array_split(np.arange(len(starts)), max(1, int(np.ceil(len(starts) / BATCH_WINDOWS)))):
             idx = torch.from_numpy(index[chunk])
-            hp, hr, wr, wa = (a[idx] for a in arrays)
-            features, frame = input_features(hp, hr, wr, wa, dual=self.model.cfg.dual)
-            out = self.model(features)
-            w_root, w_rot = decode_world(frame, hp, out["root"], rt.sixd_to_matrix(out["rot6d"]))
+            w_root, w_sixd, w_logits = self._windows(*(a[idx] for a in arrays))
             # Only frames inside the sequence count; the held frames before and after do not.
             frame_of = starts[chunk][:, None] + np.arange(window)
             inside = torch.from_numpy((frame_of >= 0) & (frame_of < frames))
             targets = torch.from_numpy(frame_of)[inside]
             w = weights.expand(len(chunk), window)[inside]
             root.index_add_(0, targets, w[:, None] * w_root[inside])
-            sixd.index_add_(0, targets, w[:, None, None] * rt.matrix_to_6d(w_rot)[inside])
-            logits.index_add_(0, targets, w[:, None] * out["contact_logits"][inside])
+            sixd.index_add_(0, targets, w[:, None, None] * w_sixd[inside])
+            logits.index_add_(0, targets, w[:, None] * w_logits[inside])
             total.index_add_(0, targets, w)
         root = (root / total[:, None]).double().numpy()
         root[:, 2] += floor  # before smoothing: heights above a floor that steps jump, the world's do not
@@ -130,6 +134,26 @@ class Estimator:
         rotations = rt.sixd_to_matrix(torch.from_numpy(sixd)).numpy()
         contact = torch.sigmoid(logits / total[:, None]).double().numpy()
         return Estimate(root, rotations, contact)
+
+    def _windows(self, head_pos: torch.Tensor, head_rot: torch.Tensor, wrist_rot: torch.Tensor,
+                 wrist_acc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Per window (B, W, ...): world root, the local rotations in 6D (the root's in world
+        axes) and contact logits; with ``mirror``, the mean of the take's and its mirror image's."""
+        views = [(head_pos, head_rot, wrist_rot, wrist_acc)]
+        twists = self.model.mirror_twists
+        if self.mirror:
+            views.append(mirror_sensors(head_pos, head_rot, wrist_rot, wrist_acc, twists, HEAD, WRISTS))
+        features, frames = zip(*(input_features(*v, dual=self.model.cfg.dual) for v in views), strict=True)
+        out = self.model(torch.cat(features))
+        results = []
+        for i, (view, frame) in enumerate(zip(views, frames, strict=True)):
+            part = slice(i * len(head_pos), (i + 1) * len(head_pos))
+            w_root, w_rot = decode_world(frame, view[0], out["root"][part], rt.sixd_to_matrix(out["rot6d"][part]))
+            w_logits = out["contact_logits"][part]
+            if i:
+                w_root, w_rot, w_logits = unmirror_estimate(w_root, w_rot, w_logits, twists)
+            results.append((w_root, rt.matrix_to_6d(w_rot), w_logits))
+        return tuple(torch.stack(r).mean(0) for r in zip(*results, strict=True))
 
 
 def measure_speed(motion: Motion, repeat: int, threads: int = 2, weights: str | os.PathLike | None = None) -> dict:

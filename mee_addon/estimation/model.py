@@ -82,6 +82,9 @@ class FEst(nn.Module):
         # to their standing head height, so the feet land where training put them.
         self.register_buffer("body_offsets", torch.zeros(len(SMPL_JOINTS), 3))
         self.register_buffer("body_standing_heights", torch.ones(2))  # head, toes
+        # The training rig's twists for mirror images (``mirror.convention_twists``); zeros in
+        # weights trained before they were kept, which cannot estimate a mirror image.
+        self.register_buffer("mirror_twists", torch.zeros(len(SMPL_JOINTS), 3, 3))
         half = cfg.width // 2
         if cfg.two_stage:
             self.ee_in = nn.Linear(cfg.input_dim, cfg.width)
@@ -93,6 +96,13 @@ class FEst(nn.Module):
         self.body = _Encoder(cfg, BODY_OUT)
         identity_6d = torch.tensor([1.0, 0.0, 0.0, 0.0, 1.0, 0.0]).repeat(BODY_JOINTS)
         self.register_buffer("rest_6d", identity_6d)
+
+    #: Buffers that weights written before them lack; loading leaves them at their defaults.
+    OPTIONAL_BUFFERS = ("mirror_twists",)
+
+    @property
+    def knows_mirror_twists(self) -> bool:
+        return bool(self.mirror_twists.abs().sum() > 0)
 
     def forward(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
         x = (features - self.input_mean) / self.input_std

@@ -298,6 +298,7 @@ def train(
     draw = WindowDraw(train_set, train_src, recipe.dataset_1_share)
     model.input_mean, model.input_std = input_statistics(train_src, draw, cfg, recipe, gen)
     model.body_offsets, model.body_standing_heights = training_body(train_set, train_src)
+    model.mirror_twists = train_src.twists
     opt = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
     params = sum(p.numel() for p in model.parameters())
     log(f"model {cfg.to_json()} params {params}; train windows {len(train_src.starts)}, validation windows "

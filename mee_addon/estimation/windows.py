@@ -23,13 +23,12 @@ from ..skeleton import SMPL_JOINTS, SMPL_PARENTS
 from .dataset import ACCELERATION_WINDOW, FPS, MotionSet
 from .features import BODY_JOINTS, HEAD
 from .kinematics import forward_kinematics
+from .mirror import convention_twists, mirror_local, mirror_offsets, mirror_vectors
 
 SENSOR_JOINTS = [HEAD, 20, 21]  # head, left wrist, right wrist
 WRIST_JOINTS = [20, 21]
 #: Frames either side of a window that its accelerations need: equation 3's step, then half the average.
 MARGIN = ACCEL_STEP + ACCELERATION_WINDOW // 2
-#: The joint each joint becomes in the mirror image (left and right exchanged).
-MIRROR = [SMPL_JOINTS.index(n.replace("left", "@").replace("right", "left").replace("@", "right")) for n in SMPL_JOINTS]
 #: Bones that vary together, by the joint at their end: a body's two sides alike.
 SEGMENTS = {
     "hips": ("left_hip", "right_hip"), "thighs": ("left_knee", "right_knee"), "shins": ("left_ankle", "right_ankle"),
@@ -40,6 +39,8 @@ SEGMENTS = {
 }
 SEGMENT_OF_JOINT = torch.tensor([next((i for i, js in enumerate(SEGMENTS.values()) if n in js), -1) for n in SMPL_JOINTS])
 LEG_JOINTS = [SMPL_JOINTS.index(n) for n in ("left_knee", "left_ankle")]  # the thigh's and the shin's scale
+#: Every how many frames the mirror's twists are measured from (``convention_twists``).
+TWIST_SAMPLE_STRIDE = 20
 #: The clips' performer's stature, metres: body scale 1 (the archive's notes).
 ARCHIVE_STATURE_M = 1.50
 
@@ -78,6 +79,8 @@ class WindowSource:
             glob.append(g[:, SENSOR_JOINTS])
         self.pos, self.glob = torch.cat(pos), torch.cat(glob)
         self.local = local[:, :BODY_JOINTS].contiguous()
+        #: The archive rig's twists that a mirror image must keep (``mirror.convention_twists``).
+        self.twists = convention_twists(local[::TWIST_SAMPLE_STRIDE], self.offsets.median(dim=0).values)
         self.acc = torch.from_numpy(data.wrist_acc.astype(np.float32))
         self.contacts = torch.from_numpy(data.contacts.astype(np.float32))
         lengths = np.diff(data.starts)
@@ -112,8 +115,7 @@ class WindowSource:
         # so the new body's feet meet the floor where the performer's did.
         root = root * scales[:, LEG_JOINTS].mean(dim=1)[:, None]
         mirrored = torch.rand(b, generator=gen) < aug.mirror_probability
-        root, quats, offsets, contacts = _mirror(mirrored, root, quats, offsets, contacts)
-        local = rt.quat_to_matrix(quats)
+        root, local, offsets, contacts = _mirror(mirrored, root, rt.quat_to_matrix(quats), offsets, contacts, self.twists)
         pos, glob = forward_kinematics(SMPL_PARENTS, offsets[:, None], root, local)
         acc = _wrist_acceleration(pos[:, :, WRIST_JOINTS])
         keep = slice(MARGIN, MARGIN + w)
@@ -131,16 +133,15 @@ def body_scales(b: int, gen: torch.Generator, aug: MotionAugment) -> torch.Tenso
     return (per_joint * stature)[..., None]
 
 
-def _mirror(which: torch.Tensor, root: torch.Tensor, quats: torch.Tensor, offsets: torch.Tensor,
-            contacts: torch.Tensor) -> tuple[torch.Tensor, ...]:
-    """Reflect the chosen windows in the world's x = 0 plane, left and right exchanged: positions
-    and offsets negate x; a rotation R becomes M R M, which for a quaternion negates y and z."""
-    flip = torch.tensor([-1.0, 1.0, 1.0])
-    m_root = torch.where(which[:, None, None], root * flip, root)
-    m_quats = torch.where(which[:, None, None, None], (quats * torch.tensor([1.0, -1.0, -1.0, 1.0]))[:, :, MIRROR], quats)
-    m_offsets = torch.where(which[:, None, None], (offsets * flip)[:, MIRROR], offsets)
-    m_contacts = torch.where(which[:, None, None], contacts.flip(-1), contacts)
-    return m_root, m_quats, m_offsets, m_contacts
+def _mirror(which: torch.Tensor, root: torch.Tensor, local: torch.Tensor, offsets: torch.Tensor,
+            contacts: torch.Tensor, twists: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """The chosen windows' mirror images (``mirror``): positions reflected in x = 0, left and
+    right exchanged, rotations and offsets kept in the archive rig's convention."""
+    pick = which[:, None, None]
+    return (torch.where(pick, mirror_vectors(root), root),
+            torch.where(pick[..., None, None], mirror_local(local, twists), local),
+            torch.where(pick, mirror_offsets(offsets, twists), offsets),
+            torch.where(pick, contacts.flip(-1), contacts))
 
 
 def _wrist_acceleration(wrists: torch.Tensor) -> torch.Tensor:
