@@ -33,7 +33,7 @@ from mee_addon.bvh import read_bvh  # noqa: E402
 from mee_addon.estimation import dataset  # noqa: E402
 from mee_addon.estimation.checkpoint import DEFAULT_WEIGHTS  # noqa: E402
 from mee_addon.estimation.evaluate import evaluate_motion  # noqa: E402
-from mee_addon.estimation.infer import DEFAULT_MIRROR, DEFAULT_OVERLAP, DEFAULT_SMOOTH_FRAMES, Estimator  # noqa: E402
+from mee_addon.estimation.infer import DEFAULT_OVERLAP, DEFAULT_SMOOTH_FRAMES, Estimator  # noqa: E402
 from mee_addon.estimation.mirror import mirror_motion  # noqa: E402
 from mee_addon.motion import Motion, resample_motion  # noqa: E402
 from mee_addon.retarget import retarget  # noqa: E402
@@ -79,8 +79,9 @@ def main() -> int:
     parser.add_argument("--overlap", nargs="*", type=int, default=[DEFAULT_OVERLAP], help="windows blended per frame")
     parser.add_argument("--smooth", nargs="*", type=float, default=[DEFAULT_SMOOTH_FRAMES],
                         help="the output's Gaussian smoothing, frames (0 for none)")
-    parser.add_argument("--mirror", nargs="*", type=int, default=[int(DEFAULT_MIRROR)],
-                        help="1: also estimate the mirror image and average the two (0: not)")
+    parser.add_argument("--mirror", nargs="*", type=int, default=None,
+                        help="1: also estimate the mirror image and average the two, 0: not (default: as the "
+                             "estimate stage does, where the weights allow)")
     parser.add_argument("--other-body", action="store_true", help="also score the unseen styles on another body")
     parser.add_argument("--mirrored", action="store_true",
                         help="also score the unseen styles performed left-handed (their mirror images; the first "
@@ -90,11 +91,12 @@ def main() -> int:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     models = dict(w.split("=", 1) for w in args.weights)
+    mirrors = [None] if args.mirror is None else [bool(m) for m in args.mirror]
     estimators = {", ".join([label] + ([f"overlap {o}"] if len(args.overlap) > 1 else [])
                             + ([f"smooth {s:g}"] if len(args.smooth) > 1 else [])
-                            + ([f"mirror {m}"] if len(args.mirror) > 1 else [])):
-                  Estimator(path, overlap=o, smooth_frames=s, mirror=bool(m))
-                  for label, path in models.items() for o in args.overlap for s in args.smooth for m in args.mirror}
+                            + ([f"mirror {int(m)}"] if len(mirrors) > 1 else [])):
+                  Estimator(path, overlap=o, smooth_frames=s, mirror=m)
+                  for label, path in models.items() for o in args.overlap for s in args.smooth for m in mirrors}
     first = next(iter(estimators))
     twists = estimators[first].model.mirror_twists
     if args.mirrored and not estimators[first].model.knows_mirror_twists:

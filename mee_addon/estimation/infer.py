@@ -13,6 +13,10 @@ below has the few frames after it.
 The blend still lets each window's own frame-to-frame noise through, so the blended root and
 6D rotations are then smoothed over time by a Gaussian of ``smooth_frames`` (a 6D mean is
 re-orthonormalised like the blend's), which is where most of the jitter went.
+
+Each window is also estimated as its mirror image (the same performance done left-handed,
+``mirror``) and the two are averaged, which leaves F_est no handedness of its own: a take and its
+mirror image give mirror-image motions.
 """
 
 from __future__ import annotations
@@ -45,11 +49,14 @@ DEFAULT_OVERLAP = 4
 #: 22.2, seen styles' 10.3 -> 10.7 and MPJPE 2.42 -> 2.45 cm (0.75 frames: 26.6 through the
 #: pipeline; 1.5: 26.4, the run's MPJVE rising).
 DEFAULT_SMOOTH_FRAMES = 1.0
-#: Whether each window is also estimated as its mirror image and the two averaged.
-DEFAULT_MIRROR = False
+#: Whether each window is also estimated as its mirror image and the two averaged, where the
+#: weights keep their rig's twists. With run M's weights: unseen styles 5.65 -> 5.59 cm and MPJVE
+#: 22.6 -> 22.1 cm/s, seen styles 2.40 -> 2.37 cm and 9.9 -> 9.6 cm/s, at half the speed.
+DEFAULT_MIRROR = True
 #: The smoothing Gaussian's reach, in standard deviations (scipy's default, named so a stream
 #: knows how long a frame waits).
 SMOOTH_TRUNCATE = 4.0
+#: Windows the network sees at once: larger batches ran slower per window on the 2-core machine.
 BATCH_WINDOWS = 256
 
 
@@ -67,13 +74,15 @@ class Estimator:
     """A loaded F_est checkpoint, ready to estimate whole takes."""
 
     def __init__(self, weights: str | os.PathLike | None = None, overlap: int = DEFAULT_OVERLAP,
-                 smooth_frames: float = DEFAULT_SMOOTH_FRAMES, mirror: bool = DEFAULT_MIRROR) -> None:
+                 smooth_frames: float = DEFAULT_SMOOTH_FRAMES, mirror: bool | None = None) -> None:
+        """``mirror`` None averages with the mirror image where the weights allow (``DEFAULT_MIRROR``
+        and weights that keep their rig's twists); True insists, False never does."""
         self.path = str(weights or DEFAULT_WEIGHTS)
-        self.mirror = bool(mirror)
         if not smooth_frames >= 0:
             raise ValueError(f"smooth_frames must be 0 (no smoothing) or more, not {smooth_frames}")
         self.smooth_frames = float(smooth_frames)
         self.model, self.info = load_checkpoint(self.path)
+        self.mirror = DEFAULT_MIRROR and self.model.knows_mirror_twists if mirror is None else bool(mirror)
         if self.mirror and not self.model.knows_mirror_twists:
             raise InputError(self.path, "these weights were trained before F_est kept its rig's mirror twists, "
                              "so they cannot estimate a take's mirror image", "Estimate without mirror averaging (mirror=False)")
@@ -113,7 +122,8 @@ class Estimator:
         logits = torch.zeros(frames, 2)
         total = torch.zeros(frames)
         arrays = [torch.from_numpy(np.asarray(a, dtype=np.float32)) for a in (head_pos, inputs.head_rot, inputs.wrist_rot, inputs.wrist_acc)]
-        for chunk in np.array_split(np.arange(len(starts)), max(1, int(np.ceil(len(starts) / BATCH_WINDOWS)))):
+        per_batch = BATCH_WINDOWS // (2 if self.mirror else 1)  # the mirror images ride in the same batch
+        for chunk in np.array_split(np.arange(len(starts)), max(1, int(np.ceil(len(starts) / per_batch)))):
             idx = torch.from_numpy(index[chunk])
             w_root, w_sixd, w_logits = self._windows(*(a[idx] for a in arrays))
             # Only frames inside the sequence count; the held frames before and after do not.
