@@ -1,12 +1,13 @@
 """F_est on both validation sets, ground-truth head: markdown tables of the metrics.
 
-Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--smooth S ...] [--other-body] [--mirrored]
+Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--smooth S ...] [--mirror 0|1 ...] [--other-body] [--mirrored]
                                          [--archive FILE] [--out TABLE.md] [--json]
 Reads the validation clips straight from the archive (the fixed split of
 ``mee_addon.estimation.dataset``: unseen styles, then other takes of seen styles), synthesises
 their sensors, estimates each clip as one take and scores it over every frame. Means are over
 frames of each set. ``--overlap`` scores each model with that many windows blended per frame,
-``--smooth`` with its output smoothed over that many frames (a Gaussian's standard deviation);
+``--smooth`` with its output smoothed over that many frames (a Gaussian's standard deviation),
+``--mirror`` with (1) or without (0) its mirror image averaged in (default: as the estimate stage);
 ``--other-body`` also scores the unseen styles performed by a body unlike the archive's
 performer (``OTHER_BODY``: taller, longer legs, shorter arms), the clips' own rotations on it;
 ``--mirrored`` performed left-handed, as their mirror images (``estimation.mirror``).
@@ -79,7 +80,7 @@ def main() -> int:
     parser.add_argument("--overlap", nargs="*", type=int, default=[DEFAULT_OVERLAP], help="windows blended per frame")
     parser.add_argument("--smooth", nargs="*", type=float, default=[DEFAULT_SMOOTH_FRAMES],
                         help="the output's Gaussian smoothing, frames (0 for none)")
-    parser.add_argument("--mirror", nargs="*", type=int, default=None,
+    parser.add_argument("--mirror", nargs="+", type=int, choices=(0, 1), default=None,
                         help="1: also estimate the mirror image and average the two, 0: not (default: as the "
                              "estimate stage does, where the weights allow)")
     parser.add_argument("--other-body", action="store_true", help="also score the unseen styles on another body")

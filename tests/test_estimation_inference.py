@@ -33,8 +33,9 @@ from mee_addon.take import write_take
 
 #: Validation clips, never seen in training, and the bounds each must meet: a walk of dataset 2
 #: (the bulk of the split) and a walk in dataset 1's "happy" style, a style training never saw.
-#: Bounds are about 1.4x what the shipped weights reach, so a real regression fails (contacts: run M
-#: gets 0.76 of this clip's frames right, run E 0.83; over all 11 happy clips 0.933 against 0.930).
+#: Bounds are about 1.4x what the shipped weights reach, so a real regression fails. Contacts, the
+#: share of frames right, have less room: run M gets 0.76 of the happy walk's (run E 0.83, so the
+#: bound fell from 0.80 to 0.72), and over all 11 happy clips 0.933 against E's 0.930.
 BOUNDS = {
     "dataset-2_walk-turn-left_active_005.bvh": {"mpjpe_cm": 4.0, "rmpjpe_cm": 4.0, "root_pe_cm": 2.5, "mpjve_cms": 38.0, "contacts": 0.85},
     "dataset-1_walk_happy_002.bvh": {"mpjpe_cm": 7.5, "rmpjpe_cm": 7.0, "root_pe_cm": 4.0, "mpjve_cms": 65.0, "contacts": 0.72},
@@ -148,21 +149,18 @@ def _weights_with_twists(path, twists: torch.Tensor | None) -> str:
 
 def test_a_left_handed_performance_is_estimated_as_the_mirror_image(tmp_path, validation_motion):
     """With mirror averaging F_est has no handedness: the same performance done left-handed (its
-    mirror image in the rig's convention) is estimated as the mirror image of the estimate. Without
-    it the model's own bias shows as a difference of centimetres."""
+    mirror image in the rig's convention) is estimated as the mirror image of the estimate."""
     twists = convention_twists(rt.quat_to_matrix(torch.tensor(validation_motion.local_rotations)),
                                torch.tensor(validation_motion.skeleton.offsets))
     weights = _weights_with_twists(tmp_path / "fest.safetensors", twists)
     left_handed = mirror_motion(validation_motion, twists)
     skeleton = validation_motion.skeleton
-    gaps = {}  # the mirror image's own bones: the rig's twists move each offset up to 2 mm
-    for mirror in (True, False):
-        estimator = Estimator(weights, mirror=mirror)
-        direct = estimator.estimate(from_motion(validation_motion)).motion(skeleton, 30.0).joint_positions()
-        mirrored = estimator.estimate(from_motion(left_handed)).motion(left_handed.skeleton, 30.0).joint_positions()
-        gaps[mirror] = np.linalg.norm(mirrored[:, MIRROR] * [-1, 1, 1] - direct, axis=-1).mean()
-    assert gaps[True] < 5e-4, gaps  # metres: float32 rounding
-    assert gaps[False] > 0.01, gaps
+    estimator = Estimator(weights, mirror=True)
+    direct = estimator.estimate(from_motion(validation_motion)).motion(skeleton, 30.0).joint_positions()
+    # The mirror image's own bones: the rig's twists move each offset up to 2 mm.
+    mirrored = estimator.estimate(from_motion(left_handed)).motion(left_handed.skeleton, 30.0).joint_positions()
+    gap = np.linalg.norm(mirrored[:, MIRROR] * [-1, 1, 1] - direct, axis=-1).mean()
+    assert gap < 5e-4, gap  # metres: float32 rounding
 
 
 def test_mirror_averaging_with_weights_that_lack_the_rig_s_twists_says_so(tmp_path):

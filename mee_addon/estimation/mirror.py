@@ -8,7 +8,8 @@ plain reflection M L M of each local rotation carries the right collar's +82° t
 no recorded frame has it, so a mirrored training window taught rotations in a convention F_est
 never meets, and an estimate of a mirror image could not be brought back. ``convention_twists``
 measures, per joint, the turn about its bone that puts the reflection back in the recorded
-convention (from the mean local rotations, where a twist is a constant); with it a mirror image
+convention (from the mean local rotations, where a twist is a constant: 180° at the spine's
+first joint, whose +90° the reflection made -90°, and 170° at the collars); with it a mirror image
 is a performer like the recorded one, left-handed, which training can show F_est
 (``windows.WindowSource.augmented``) and inference can average with the take itself
 (``Estimator(mirror=True)``).
@@ -47,22 +48,31 @@ def reflect_rotations(rot: torch.Tensor) -> torch.Tensor:
     return rot * signs[:, None] * signs[None, :]
 
 
-def _twist(axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
-    """The rotation by ``angle`` about the unit ``axis`` (Rodrigues)."""
+def _skew(axis: torch.Tensor) -> torch.Tensor:
+    """The matrix K with K v = axis x v."""
     k = torch.zeros(3, 3, dtype=axis.dtype)
     k[0, 1], k[0, 2], k[1, 2] = -axis[2], axis[1], -axis[0]
-    k = k - k.T
+    return k - k.T
+
+
+def _twist(axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
+    """The rotation by ``angle`` about the unit ``axis`` (Rodrigues)."""
+    k = _skew(axis)
     return torch.eye(3, dtype=axis.dtype) + torch.sin(angle) * k + (1 - torch.cos(angle)) * (k @ k)
 
 
 def bone_axes(offsets: torch.Tensor) -> torch.Tensor:
     """Per joint (J, 3), the unit axis a twist of it turns about: its one child's bone, or where
-    it has several children or none, its own bone from its parent (the root's is unused)."""
+    it has several children or none, its own bone from its parent (the root's is unused). A joint
+    on the body's midline turns about an axis in the mirror plane (x = 0), as its twist must for
+    the mirror image of the mirror image to be the motion again."""
     joints = len(offsets)
     axes = torch.zeros(joints, 3, dtype=offsets.dtype)
     for j in range(1, joints):
         children = [c for c in range(joints) if SMPL_PARENTS[c] == j]
-        bone = offsets[children[0]] if len(children) == 1 else offsets[j]
+        bone = (offsets[children[0]] if len(children) == 1 else offsets[j]).clone()
+        if MIRROR[j] == j:
+            bone[0] = 0.0
         axes[j] = bone / bone.norm()
     return axes
 
@@ -70,11 +80,12 @@ def bone_axes(offsets: torch.Tensor) -> torch.Tensor:
 def convention_twists(local: torch.Tensor, offsets: torch.Tensor) -> torch.Tensor:
     """Per joint (J, 3, 3), the twist C_j about its bone (``bone_axes``) that makes the mirror
     image's mean local rotations the recorded ones', from local rotations (N, J, 3, 3) of any
-    number of frames and the skeleton's offsets (J, 3). Left joints are solved and the right
-    ones set to their reflection (C_m(j) = M C_j^T M), so mirroring twice gives the motion back."""
+    number of frames and the skeleton's offsets (J, 3). The midline and left joints are solved
+    so; each right joint's twist is its left partner's reflected (C_m(j) = M C_j^T M), so that
+    mirroring twice gives the motion back."""
     mean = torch.linalg.svd(local.double().mean(0))
-    q = mean.U @ torch.diag_embed(torch.stack([torch.ones(len(mean.S)), torch.ones(len(mean.S)),
-                                               torch.linalg.det(mean.U @ mean.Vh)], -1)) @ mean.Vh
+    det = torch.linalg.det(mean.U @ mean.Vh)
+    q = mean.U @ torch.diag_embed(torch.stack([torch.ones_like(det), torch.ones_like(det), det], -1)) @ mean.Vh
     axes = bone_axes(offsets.double())
     joints = len(q)
     twists = torch.eye(3, dtype=torch.float64).repeat(joints, 1, 1)
@@ -85,10 +96,7 @@ def convention_twists(local: torch.Tensor, offsets: torch.Tensor) -> torch.Tenso
         # The twist maximising trace(Q_j^T C_p^T (M Q_m M) R(b, theta)): a cos + b sin + c in theta.
         a = q[j].T @ twists[SMPL_PARENTS[j]].T @ reflect_rotations(q[MIRROR[j]])
         b = axes[j]
-        cross = torch.zeros(3, 3, dtype=torch.float64)
-        cross[0, 1], cross[0, 2], cross[1, 2] = -b[2], b[1], -b[0]
-        cross = cross - cross.T
-        theta = torch.atan2(torch.trace(a @ cross), torch.trace(a) - b @ a @ b)
+        theta = torch.atan2(torch.trace(a @ _skew(b)), torch.trace(a) - b @ a @ b)
         twists[j] = _twist(b, theta)
     return twists.to(local.dtype)
 

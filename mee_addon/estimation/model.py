@@ -72,6 +72,9 @@ class _Encoder(nn.Module):
 class FEst(nn.Module):
     """Input windows (B, W, input_dim), already normalised by ``input_mean``/``input_std``."""
 
+    #: Buffers that weights written before them lack; loading leaves them at their defaults.
+    OPTIONAL_BUFFERS = ("mirror_twists",)
+
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
         self.cfg = cfg
@@ -97,11 +100,9 @@ class FEst(nn.Module):
         identity_6d = torch.tensor([1.0, 0.0, 0.0, 0.0, 1.0, 0.0]).repeat(BODY_JOINTS)
         self.register_buffer("rest_6d", identity_6d)
 
-    #: Buffers that weights written before them lack; loading leaves them at their defaults.
-    OPTIONAL_BUFFERS = ("mirror_twists",)
-
     @property
     def knows_mirror_twists(self) -> bool:
+        """Whether the weights keep their rig's twists, which estimating a mirror image needs."""
         return bool(self.mirror_twists.abs().sum() > 0)
 
     def forward(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
