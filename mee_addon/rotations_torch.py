@@ -36,6 +36,11 @@ def matrix_to_axis_angle(m: torch.Tensor) -> torch.Tensor:
     return roma.rotmat_to_rotvec(m)
 
 
+def nearest_rotation(m: torch.Tensor) -> torch.Tensor:
+    """The rotation closest to each 3x3 matrix (a mean of rotations, say), in the Frobenius norm."""
+    return roma.special_procrustes(m)
+
+
 def quat_slerp(a: torch.Tensor, b: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
     """Per-element slerp; roma's ``unitquat_slerp`` broadcasts ``t`` as a separate leading axis."""
     dot = (a * b).sum(-1, keepdim=True)

@@ -55,10 +55,9 @@ def _skew(axis: torch.Tensor) -> torch.Tensor:
     return k - k.T
 
 
-def _twist(axis: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
-    """The rotation by ``angle`` about the unit ``axis`` (Rodrigues)."""
-    k = _skew(axis)
-    return torch.eye(3, dtype=axis.dtype) + torch.sin(angle) * k + (1 - torch.cos(angle)) * (k @ k)
+def _parent_twists(twists: torch.Tensor, joints: int, dtype: torch.dtype) -> torch.Tensor:
+    """C_p for each of the first ``joints`` joints (J, 3, 3), the identity above the root."""
+    return torch.cat([torch.eye(3, dtype=dtype)[None], twists[PARENTS[1:joints]].to(dtype)])
 
 
 def bone_axes(offsets: torch.Tensor) -> torch.Tensor:
@@ -83,9 +82,7 @@ def convention_twists(local: torch.Tensor, offsets: torch.Tensor) -> torch.Tenso
     number of frames and the skeleton's offsets (J, 3). The midline and left joints are solved
     so; each right joint's twist is its left partner's reflected (C_m(j) = M C_j^T M), so that
     mirroring twice gives the motion back."""
-    mean = torch.linalg.svd(local.double().mean(0))
-    det = torch.linalg.det(mean.U @ mean.Vh)
-    q = mean.U @ torch.diag_embed(torch.stack([torch.ones_like(det), torch.ones_like(det), det], -1)) @ mean.Vh
+    q = rt.nearest_rotation(local.double().mean(0))
     axes = bone_axes(offsets.double())
     joints = len(q)
     twists = torch.eye(3, dtype=torch.float64).repeat(joints, 1, 1)
@@ -97,21 +94,21 @@ def convention_twists(local: torch.Tensor, offsets: torch.Tensor) -> torch.Tenso
         a = q[j].T @ twists[SMPL_PARENTS[j]].T @ reflect_rotations(q[MIRROR[j]])
         b = axes[j]
         theta = torch.atan2(torch.trace(a @ _skew(b)), torch.trace(a) - b @ a @ b)
-        twists[j] = _twist(b, theta)
+        twists[j] = rt.axis_angle_to_matrix(b * theta)
     return twists.to(local.dtype)
 
 
 def mirror_local(local: torch.Tensor, twists: torch.Tensor) -> torch.Tensor:
     """Local rotations (..., J, 3, 3) of the mirror image, the root's in world axes: C_p^T (M L_m M) C_j."""
     joints = local.shape[-3]
-    parent = torch.cat([torch.eye(3, dtype=local.dtype)[None], twists[PARENTS[1:joints]].to(local.dtype)])
+    parent = _parent_twists(twists, joints, local.dtype)
     return parent.transpose(-1, -2) @ reflect_rotations(local[..., MIRROR[:joints], :, :]) @ twists[:joints].to(local.dtype)
 
 
 def mirror_offsets(offsets: torch.Tensor, twists: torch.Tensor) -> torch.Tensor:
     """Rest offsets (..., J, 3) of the mirror image's skeleton, each in its parent's twisted frame."""
     joints = offsets.shape[-2]
-    parent = torch.cat([torch.eye(3, dtype=offsets.dtype)[None], twists[PARENTS[1:joints]].to(offsets.dtype)])
+    parent = _parent_twists(twists, joints, offsets.dtype)
     return (parent.transpose(-1, -2) @ mirror_vectors(offsets[..., MIRROR[:joints], :])[..., None])[..., 0]
 
 
@@ -133,7 +130,7 @@ def unmirror_estimate(root: torch.Tensor, local: torch.Tensor, contact_logits: t
     root's in world axes, (..., 2) left/right foot contacts) brought back to the performer:
     ``mirror_local`` undone, L_m(j) = M C_p L'_j C_j^T M."""
     joints = local.shape[-3]
-    parent = torch.cat([torch.eye(3, dtype=local.dtype)[None], twists[PARENTS[1:joints]].to(local.dtype)])
+    parent = _parent_twists(twists, joints, local.dtype)
     back = reflect_rotations(parent @ local @ twists[:joints].to(local.dtype).transpose(-1, -2))
     return mirror_vectors(root), back[..., MIRROR[:joints], :, :], contact_logits.flip(-1)
 
