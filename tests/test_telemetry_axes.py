@@ -69,6 +69,28 @@ def test_the_camera_imu_reads_back_in_camera_axes_like_a_real_gopros(tmp_path):
     assert np.abs(force - still).max() > 0.08  # the sway's acceleration is in it
 
 
+def test_the_accelerometer_integrated_twice_lands_where_the_frames_were_filmed_from():
+    """The inertial scale of a take rests on this: a walk's bob at 2 Hz and a step's jolt at the
+    frame rate's reach, read at 200 Hz and integrated twice, give back the camera's positions at
+    the frames (second differences interpolated linearly, as
+    before, give 1.07 times the scale here)."""
+    t = np.arange(FRAMES) / FPS
+    jolt = 0.01 * np.sin(2 * np.pi * 9.0 * t + 1.0) + 0.02 * np.sin(2 * np.pi * 4.0 * t)
+    p_wc = np.stack([0.03 * np.sin(2 * np.pi * 2.0 * t), 0.8 * t, 1.6 + jolt], axis=1)
+    R_wc = np.broadcast_to(np.eye(3), (FRAMES, 3, 3))
+    times = np.arange(int((FRAMES - 1) / FPS * 200) + 1) / 200.0
+    accel = camera_imu.specific_force(R_wc, p_wc, FPS, times) - [0.0, 0.0, camera_imu.GRAVITY_MS2]
+    velocity = np.concatenate([[0.0 * accel[0]], np.cumsum((accel[1:] + accel[:-1]) / 2, axis=0) / 200.0])
+    travel = np.concatenate([[0.0 * accel[0]], np.cumsum((velocity[1:] + velocity[:-1]) / 2, axis=0) / 200.0])
+    at_frames = np.stack([np.interp(t, times, travel[:, k]) for k in range(3)], axis=1)
+    moved = p_wc - p_wc[0]
+    # The start's velocity is the integration's unknown: fitted, as a track's would be.
+    fitted = at_frames + t[:, None] * np.linalg.lstsq(t[:, None], moved - at_frames, rcond=None)[0]
+    scale = np.sum(fitted[:, [0, 2]] * moved[:, [0, 2]]) / np.sum(fitted[:, [0, 2]] ** 2)
+    assert scale == pytest.approx(1.0, abs=0.01)
+    assert np.abs(fitted - moved).max() < 0.005
+
+
 @pytest.mark.parametrize("convention", list(stabilise.GRAV_CONVENTIONS))
 def test_gravs_axes_are_read_off_the_accelerometer_at_rest(tmp_path, convention):
     video = tmp_path / f"{convention}.mp4"

@@ -25,6 +25,7 @@ from .grav_axes import GravAxes
 from .lost_ends import carry_lost_end
 from .model_bridge import join_models
 from .segment_ranges import Segment
+from .track_jumps import split_at_jumps
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,9 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     world_from_slam, errors = align.fit_similarity(places, targets[list(used)])
     plot = AlignmentPlot([p.p_wc for p in places], [world_from_slam.points(p.p_wc) for p in places], targets,
                          [mark + 1 for mark in used], [mark + 1 for mark in present])
+    on_board = np.any([mark.contains(every_model.time_s) for mark in marks], axis=0)
+    every_model, jumps = split_at_jumps(every_model, model, world_from_slam.scale, on_board)
+    findings += checks.track_jumps([jump.to_json() for jump in jumps])
     track, bridges = join_models(every_model, model, telemetry.gyro, world_from_slam.scale)
     track = track.only_model(model)
     bridges = [bridge.to_json() for bridge in bridges]
@@ -120,7 +124,7 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     summary = {"source": "camera.npz", "slam_model": model, "world_from_slam": world_from_slam.to_json(), "h0_m": board.height_m,
                "placement_order": [mark + 1 for mark in used], "placement_errors_cm": (100 * errors).round(2).tolist(),
                "T_head_cam": {"R": R_head_cam.tolist(), "t": camera_in_head.tolist()}, "other_models": bridges,
-               "lost_end_carried": carried}
+               "lost_end_carried": carried, "jumps": [jump.to_json() for jump in jumps]}
     if grav is not None and tracked.any():
         summary["vertical_vs_grav"], grav_findings = checks.vertical_against_gravity(R_wc, grav, tracked)
         summary["vertical_vs_grav"]["levelled_by_grav"] = levelled

@@ -154,6 +154,18 @@ def joined_models(bridges: list[dict]) -> list[Finding]:
                     "by as much as the speed changed there: check the walk's path in the viewport")]
 
 
+def track_jumps(jumps: list[dict]) -> list[Finding]:
+    """``jumps``: ``track_jumps.Jump.to_json`` of each run of frames the aligned track moved impossibly fast in."""
+    if not jumps:
+        return []
+    spans = ", ".join(f"{j['first_s']:.2f}-{j['last_s']:.2f} s ({j['fastest_ms']:.0f} m/s"
+                      f"{'' if j['rejoined'] else ', the track after it elsewhere'})" for j in jumps)
+    return [Finding("camera_track_jumped", "warning",
+                    f"camera tracking jumped further than a head moves at {spans}; those frames were treated as lost "
+                    "(the head interpolated across them, or carried by the camera's gyro to where the track went on). "
+                    "Check the head's path there in the viewport")]
+
+
 def lost_end_carried(carried: dict | None, video_end_s: float) -> list[Finding]:
     """``carried``: ``lost_ends.carry_lost_end``'s record of the frames after the track's last."""
     if carried is None:

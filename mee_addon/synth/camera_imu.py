@@ -14,9 +14,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import make_interp_spline
 
 from .. import rotations as rot
 from ..capture.gpmf import orin_matrix, sample_times
+from .gpmf_writer import UNIT_SCALE as INT16_FULL_SCALE
 from .gpmf_writer import StreamData
 
 RATE_HZ = {"ACCL": 200.0, "GYRO": 200.0}
@@ -67,16 +69,21 @@ def body_rates(R_wc: np.ndarray, fps: float, times: np.ndarray) -> np.ndarray:
 
 def specific_force(R_wc: np.ndarray, p_wc: np.ndarray | None, fps: float, times: np.ndarray) -> np.ndarray:
     """What an accelerometer on the body reads at ``times`` (m/s², body axes): its acceleration
-    (second differences of ``p_wc``, the first and last frames taking their neighbours'; none
-    when None) plus gravity's upward reaction."""
+    (none when ``p_wc`` is None) plus gravity's upward reaction.
+
+    The body moves along the cubic spline through the frames' centres, so that integrating
+    the readings twice lands on the positions the video's frames were filmed from, as a real
+    camera's do. (Second differences interpolated linearly, as before 2026-12-24, are the
+    acceleration of a smoothing spline that passes beside the frames: twice integrated, they
+    gave the true camera paths of eight street and room takes 1.02-1.12 times their scale.)"""
     before, w = _frame_position(times, len(R_wc), fps)
     q = rot.matrix_to_quat(R_wc)
     R = rot.quat_to_matrix(rot.quat_slerp(q[before], q[before + 1], w))
     force = np.tile([0.0, 0.0, GRAVITY_MS2], (len(times), 1))
     if p_wc is not None:
         p = np.asarray(p_wc, dtype=np.float64)
-        accel = np.pad((p[2:] - 2 * p[1:-1] + p[:-2]) * fps**2, ((1, 1), (0, 0)), mode="edge")
-        force += accel[before] * (1 - w[:, None]) + accel[before + 1] * w[:, None]
+        path = make_interp_spline(np.arange(len(p)) / fps, p, k=3)
+        force += path(np.clip(times, 0.0, (len(p) - 1) / fps), nu=2)
     return np.einsum("tji,tj->ti", R, force)
 
 
@@ -94,6 +101,9 @@ def imu_streams(R_wc: np.ndarray, p_wc: np.ndarray | None, fps: float, spans: Pa
         times = sample_times(counts, spans.starts_s, spans.ends_s)
         true = specific_force(R_wc, p_wc, fps, times) if key == "ACCL" else body_rates(R_wc, fps, times)
         read = true + rng.normal(0.0, BIAS[key], size=3) + rng.normal(0.0, NOISE[key], size=true.shape)
+        # Beyond full scale a sensor saturates (the synthetic performer's step from the protocol into
+        # a clip that starts mid-stride jolts the head camera by about 5 g for a frame).
+        read = np.clip(read, -INT16_FULL_SCALE / SCALE[key], INT16_FULL_SCALE / SCALE[key])
         stream = StreamData(key, NAMES[key], read @ stored_from_camera.T, scale=SCALE[key], units=UNITS[key], orin=ORIN)
         out.append((stream, counts))
     return out
