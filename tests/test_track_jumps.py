@@ -48,7 +48,8 @@ def test_a_track_that_went_on_elsewhere_becomes_a_model_joined_back_where_the_wa
     track, p_true = jumped_walk(ghost=True)
     cut, jumps = split_at_jumps(track, 0, 1.0, BOARD)
     assert [(j.rejoined, j.model_after) for j in jumps] == [(False, 1)]
-    assert jumps[0].first_s == pytest.approx(JUMP.start / FPS, abs=1.5 / FPS)
+    assert jumps[0].from_s == pytest.approx((JUMP.start - 1) / FPS, abs=1.5 / FPS)
+    assert jumps[0].to_s == pytest.approx(JUMP.stop / FPS, abs=1.5 / FPS)
     after = np.arange(JUMP.stop, FRAMES)
     assert (cut.segment[after] == 1).all() and (cut.segment[:JUMP.start] == 0).all()
     joined, bridges = join_models(cut, 0, camera_gyro(FRAMES / FPS), metres_per_unit=1.0)

@@ -158,7 +158,7 @@ def track_jumps(jumps: list[dict]) -> list[Finding]:
     """``jumps``: ``track_jumps.Jump.to_json`` of each run of frames the aligned track moved impossibly fast in."""
     if not jumps:
         return []
-    spans = ", ".join(f"{j['first_s']:.2f}-{j['last_s']:.2f} s ({j['fastest_ms']:.0f} m/s"
+    spans = ", ".join(f"{j['from_s']:.2f}-{j['to_s']:.2f} s ({j['fastest_ms']:.0f} m/s"
                       f"{'' if j['rejoined'] else ', the track after it elsewhere'})" for j in jumps)
     return [Finding("camera_track_jumped", "warning",
                     f"camera tracking jumped further than a head moves at {spans}; those frames were treated as lost "

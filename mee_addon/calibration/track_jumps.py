@@ -36,14 +36,14 @@ SETTLE_S = 0.5
 class Jump:
     """One run of frames that moved impossibly fast, and what was done with it."""
 
-    first_s: float  # the first frame marked lost
-    last_s: float  # the last one
+    from_s: float  # the last frame before the jump
+    to_s: float  # the first frame after it (those between are marked lost)
     fastest_ms: float
     rejoined: bool  # the track came back where the head could be; otherwise the parts are models apart
     model_after: int  # the model the frames after the jump are in
 
     def to_json(self) -> dict:
-        return {"first_s": round(self.first_s, 3), "last_s": round(self.last_s, 3), "fastest_ms": round(self.fastest_ms, 1),
+        return {"from_s": round(self.from_s, 3), "to_s": round(self.to_s, 3), "fastest_ms": round(self.fastest_ms, 1),
                 "rejoined": self.rejoined, "model_after": self.model_after}
 
 
@@ -69,14 +69,13 @@ def split_at_jumps(track: CameraTrack, model: int, metres_per_unit: float, keep:
         status[lost], segment[lost] = 0, -1
         if not rejoined:
             piece[after:] += 1
-        jumps.append((times[first_step + 1], times[last_step], float(speeds[first_step:last_step + 1].max()), rejoined, after))
+        jumps.append((times[before], times[after], float(speeds[first_step:last_step + 1].max()), rejoined, after))
     anchored = np.bincount(piece[keep[frames]], minlength=piece.max() + 1).argmax() if keep[frames].any() else 0
     others = [p for p in range(piece.max() + 1) if p != anchored]
     number = {int(anchored): model, **{p: int(track.segment.max()) + 1 + k for k, p in enumerate(others)}}
     kept = segment[frames] >= 0
     segment[frames[kept]] = [number[p] for p in piece[kept]]
-    report = [Jump(first, last, fastest, rejoined, number[piece[after]])
-              for first, last, fastest, rejoined, after in jumps]
+    report = [Jump(start, end, fastest, rejoined, number[piece[after]]) for start, end, fastest, rejoined, after in jumps]
     return dataclasses.replace(track, status=status, segment=segment), report
 
 
