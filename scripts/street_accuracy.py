@@ -8,10 +8,11 @@ compression), tracked with the lens table's Wide profile as real footage is; ``p
 without effects (92 degrees across); and ``wide-exact``, the same Wide lens without effects
 and with its exact calibration given in take.json, the twin that differs from the first only
 in what a GoPro adds to its pictures and in the unit's lens (the pinhole twin also sees less
-of the street: 92 degrees against 118). Both carry the telemetry a GoPro since the
-HERO8 writes with HyperSmooth off (CORI, IORI at identity, GRAV), so calibration levels the
-street by gravity as it would a real take (``--stabilisation`` chooses another mode). Both go through every stage and ``eval``;
-one JSON line per take, then a Markdown table with the difference in MPJPE between the twins.
+of the street: 92 degrees against 118). All carry the telemetry a GoPro since the HERO8 writes
+with HyperSmooth off (CORI, IORI at identity, GRAV), so calibration levels the street by gravity
+as it would a real take (``--stabilisation`` chooses another mode). Each goes through every
+stage and ``eval``; one JSON line per take, then a Markdown table with the difference in MPJPE
+from each twin (``mpjpe_minus_pinhole_cm``, ``mpjpe_minus_wide_exact_cm``).
 The default clips are the two validation clips in ``tests/data/bandai`` (never seen in
 training); each take is kept in ``--out``, and a take already synthesised there is reused.
 """
@@ -51,9 +52,9 @@ def one_take(clip: Path, seed: int, camera: str, out: Path, stabilisation: str) 
     try:
         if not (take / "gt.npz").exists():
             synthesise(clip, take, seed=seed, scene="street", lens=lens, effects=EFFECTS[effects], stabilisation=stabilisation)
-            if given:
-                exact = read_take_spec(take).extra["ground_truth_lens"]
-                save_settings(take, lens={k: exact[k] for k in ("model", "fx", "fy", "cx", "cy", "dist")})
+        if given:
+            exact = read_take_spec(take).extra["ground_truth_lens"]
+            save_settings(take, lens={k: exact[k] for k in ("model", "fx", "fy", "cx", "cy", "dist")})
         for name in STAGES:
             run_stage(take, name)
     except Exception as exc:  # noqa: BLE001 - the table says which take failed and why

@@ -25,7 +25,7 @@ from .grav_axes import GravAxes
 from .lost_ends import carry_lost_end
 from .model_bridge import join_models
 from .segment_ranges import Segment
-from .track_jumps import split_at_jumps
+from .track_jumps import made_by_jumps, settle_jumps, split_at_jumps
 
 
 @dataclass(frozen=True)
@@ -99,10 +99,13 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
                          [mark + 1 for mark in used], [mark + 1 for mark in present])
     on_board = np.any([mark.contains(every_model.time_s) for mark in marks], axis=0)
     every_model, jumps = split_at_jumps(every_model, model, world_from_slam.scale, on_board)
-    findings += checks.track_jumps([jump.to_json() for jump in jumps])
     track, bridges = join_models(every_model, model, telemetry.gyro, world_from_slam.scale)
+    track, jumps = settle_jumps(track, model, jumps, bridges)
     track = track.only_model(model)
-    bridges = [bridge.to_json() for bridge in bridges]
+    jump_records = [jump.to_json() for jump in jumps]
+    findings += checks.track_jumps(jump_records)
+    # A part split off at a jump is reported with its jump; the bridges left are COLMAP's restarts.
+    bridges = [bridge.to_json() for bridge in bridges if bridge.model not in made_by_jumps(jumps)]
     performance = times >= performance_start / fps
     findings += checks.camera_coverage(np.interp(times[performance], track.time_s, track.tracked.astype(float)) > 0.5)
     findings += checks.joined_models(bridges)
@@ -124,7 +127,7 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     summary = {"source": "camera.npz", "slam_model": model, "world_from_slam": world_from_slam.to_json(), "h0_m": board.height_m,
                "placement_order": [mark + 1 for mark in used], "placement_errors_cm": (100 * errors).round(2).tolist(),
                "T_head_cam": {"R": R_head_cam.tolist(), "t": camera_in_head.tolist()}, "other_models": bridges,
-               "lost_end_carried": carried, "jumps": [jump.to_json() for jump in jumps]}
+               "lost_end_carried": carried, "jumps": jump_records}
     if grav is not None and tracked.any():
         summary["vertical_vs_grav"], grav_findings = checks.vertical_against_gravity(R_wc, grav, tracked)
         summary["vertical_vs_grav"]["levelled_by_grav"] = levelled

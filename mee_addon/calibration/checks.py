@@ -156,14 +156,19 @@ def joined_models(bridges: list[dict]) -> list[Finding]:
 
 def track_jumps(jumps: list[dict]) -> list[Finding]:
     """``jumps``: ``track_jumps.Jump.to_json`` of each run of frames the aligned track moved impossibly fast in."""
-    if not jumps:
-        return []
-    spans = ", ".join(f"{j['from_s']:.2f}-{j['to_s']:.2f} s ({j['fastest_ms']:.0f} m/s"
-                      f"{'' if j['rejoined'] else ', the track after it elsewhere'})" for j in jumps)
+    said = {
+        "interpolated": lambda j: "the track came back where the walk would be, so only the frames between were dropped "
+                                  "(the head interpolated across them)",
+        "joined": lambda j: (f"the track {j['moved_side']} it went on elsewhere and was joined back by the camera's gyro and "
+                             "the walk's speed: check the head's path there in the viewport"),
+        "kept": lambda j: (f"the track {j['moved_side']} it went on elsewhere and could not be joined back ({j['reason']}), so "
+                           "it was kept as tracked: the head may be off by metres there. Run SLAM again, or check the path "
+                           "in the viewport"),
+        "dropped": lambda j: f"the few frames {j['moved_side']} it were dropped with it",
+    }
     return [Finding("camera_track_jumped", "warning",
-                    f"camera tracking jumped further than a head moves at {spans}; those frames were treated as lost "
-                    "(the head interpolated across them, or carried by the camera's gyro to where the track went on). "
-                    "Check the head's path there in the viewport")]
+                    f"camera tracking jumped further than a head moves ({j['fastest_ms']:.0f} m/s) between {j['from_s']:.2f} "
+                    f"and {j['to_s']:.2f} s; {said[j['outcome']](j)}") for j in jumps]
 
 
 def lost_end_carried(carried: dict | None, video_end_s: float) -> list[Finding]:

@@ -2,15 +2,17 @@
 
 COLMAP can register a run of frames confidently and wrongly: on a synthetic street walk 18
 frames of the aligned model went 12 m off in 0.6 s (135 m/s at the worst step) and the rest
-of the walk followed from there, a ghost copy of the street 12 m away, so the performance
-ended 11 m under the floor. Every pose there had 110-200 inliers; only the motion shows it.
-Once the map is aligned its units are metres, and no head moves ``MAX_STEP_SPEED_MS`` from
-one frame to the next, so the frames of such a run are marked lost. Where the track comes
-back to where the head could have got to in the meantime, that is all (the gap is
-interpolated, as any lost frames are); where it does not, what follows is in coordinates of
-its own and becomes a model of its own, for ``model_bridge`` to join across the gap with the
-camera's gyro and the walk's speed, as it joins a model COLMAP started afresh. The part that
-holds the board placements keeps its number, so the alignment stays as it was fitted.
+of the walk followed from there, a ghost copy of the street 12 m away and turned 22°, so the
+performance ended 11 m under the floor. Every pose there had 110-200 inliers; only the motion
+shows it. Once the map is aligned its units are metres, and no head moves
+``MAX_STEP_SPEED_MS`` from one frame to the next, so the frames of such a run are marked lost.
+Where the track comes back to where the walk would have got to, that is all (the gap is
+interpolated, as any lost frames are). Where it does not, the part across the jump from the
+board is in coordinates of its own and becomes a model of its own, for ``model_bridge`` to
+join across the gap with the camera's gyro and the walk's speed, as it joins a model COLMAP
+started afresh. A part that cannot be joined is given back to the aligned model as it was
+(a snap of half a metre is better kept than the rest of the take lost), and the finding says
+so. The part that holds the board placements keeps its number, so the alignment stands.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera_alignment import CameraTrack
-from .model_bridge import MAX_SPEED_MS
+from .model_bridge import SPEED_WINDOW_S, Bridge, mean_velocity
 
 #: No head camera moves this fast (metres per second) from one frame to the next: a 33 cm
 #: step at 30 fps. Well above a run's head speed (about 4 m/s) and SLAM's jitter on it (the
@@ -30,27 +32,48 @@ MAX_STEP_SPEED_MS = 10.0
 #: Steps too fast this close together (seconds) are one jump: a jump's frames wander before
 #: the track settles in its new place.
 SETTLE_S = 0.5
+#: The track has come back where it lands this close (metres) to where the walk, at its speed
+#: before the jump, would be, plus REJOIN_MS for every second of the jump (the walk may have
+#: sped up or slowed down meanwhile).
+REJOIN_M = 0.3
+REJOIN_MS = 1.0
 
 
 @dataclass(frozen=True)
 class Jump:
-    """One run of frames that moved impossibly fast, and what was done with it."""
+    """One run of frames that moved impossibly fast, and what became of the track across it."""
 
     from_s: float  # the last frame before the jump
     to_s: float  # the first frame after it (those between are marked lost)
     fastest_ms: float
-    rejoined: bool  # the track came back where the head could be; otherwise the parts are models apart
-    model_after: int  # the model the frames after the jump are in
+    rejoined: bool  # the track came back where the walk would be: nothing more to do
+    #: The model the part across the jump from the board was given (None when rejoined).
+    moved_model: int | None = None
+    moved_side: str = ""  # "before" or "after": which side of the jump that part is on
+    #: "interpolated" (rejoined), "joined" (by model_bridge), "kept" (could not be joined: as
+    #: tracked) or "dropped" (too short to join: lost).
+    outcome: str = "interpolated"
+    reason: str | None = None  # why it could not be joined
+    bridge: dict | None = None  # ``model_bridge.Bridge.to_json`` of the join tried
 
     def to_json(self) -> dict:
-        return {"from_s": round(self.from_s, 3), "to_s": round(self.to_s, 3), "fastest_ms": round(self.fastest_ms, 1),
-                "rejoined": self.rejoined, "model_after": self.model_after}
+        out = {"from_s": round(self.from_s, 3), "to_s": round(self.to_s, 3), "fastest_ms": round(self.fastest_ms, 1),
+               "outcome": self.outcome}
+        if not self.rejoined:
+            out["moved_side"] = self.moved_side
+        if self.reason is not None:
+            out["reason"] = self.reason
+        if self.bridge is not None:
+            out["bridge"] = self.bridge
+        return out
 
 
 def split_at_jumps(track: CameraTrack, model: int, metres_per_unit: float, keep: np.ndarray) -> tuple[CameraTrack, list[Jump]]:
     """``track`` with ``model``'s impossible jumps marked lost and the parts between them that do
-    not rejoin numbered as models of their own; the part holding the frames ``keep`` (the board
-    placements, a boolean mask over frames) stays ``model``."""
+    not rejoin numbered as models of their own (after every number ``track`` uses); the part
+    holding the frames ``keep`` (the board placements, a boolean mask over frames) stays
+    ``model``. Parts shorter than the bridge's speed window are marked lost too: they cannot
+    be joined, and a frame or two alone past a jump is the jump's."""
     frames = np.flatnonzero(track.tracked & (track.segment == model))
     if len(frames) < 3:
         return track, []
@@ -59,24 +82,73 @@ def split_at_jumps(track: CameraTrack, model: int, metres_per_unit: float, keep:
     runs = _runs(np.flatnonzero(speeds > MAX_STEP_SPEED_MS), times)
     if not runs:
         return track, []
-    status, segment = track.status.copy(), track.segment.copy()
+    lost = np.zeros(len(frames), dtype=bool)
     piece = np.zeros(len(frames), dtype=int)  # which part between unrejoined jumps each frame is in
-    jumps = []
+    jumps, after_of = [], []
     for first_step, last_step in runs:
-        lost = frames[first_step + 1:last_step + 1]
         before, after = first_step, last_step + 1
-        rejoined = bool(np.linalg.norm(positions[after] - positions[before]) / (times[after] - times[before]) <= MAX_SPEED_MS)
-        status[lost], segment[lost] = 0, -1
+        lost[before + 1:after] = True
+        rejoined = _comes_back(times, positions, before, after)
         if not rejoined:
             piece[after:] += 1
-        jumps.append((times[before], times[after], float(speeds[first_step:last_step + 1].max()), rejoined, after))
-    anchored = np.bincount(piece[keep[frames]], minlength=piece.max() + 1).argmax() if keep[frames].any() else 0
+        jumps.append(Jump(float(times[before]), float(times[after]), float(speeds[first_step:after].max()), rejoined))
+        after_of.append(after)
+    anchored = int(np.bincount(piece[keep[frames] & ~lost], minlength=piece.max() + 1).argmax()) if (keep[frames] & ~lost).any() else 0
     others = [p for p in range(piece.max() + 1) if p != anchored]
-    number = {int(anchored): model, **{p: int(track.segment.max()) + 1 + k for k, p in enumerate(others)}}
-    kept = segment[frames] >= 0
-    segment[frames[kept]] = [number[p] for p in piece[kept]]
-    report = [Jump(start, end, fastest, rejoined, number[piece[after]]) for start, end, fastest, rejoined, after in jumps]
-    return dataclasses.replace(track, status=status, segment=segment), report
+    number = {anchored: model, **{p: int(track.segment.max()) + 1 + k for k, p in enumerate(others)}}
+    dropped = set()
+    for p in others:
+        inside = (piece == p) & ~lost
+        if not inside.any() or times[inside][-1] - times[inside][0] < SPEED_WINDOW_S:
+            lost |= inside
+            dropped.add(p)
+    status, segment = track.status.copy(), track.segment.copy()
+    status[frames[lost]], segment[frames[lost]] = 0, -1
+    segment[frames[~lost]] = [number[p] for p in piece[~lost]]
+    jumps = [jump if jump.rejoined else _moved(jump, piece[after - 1], piece[after], anchored, number, dropped)
+             for jump, after in zip(jumps, after_of, strict=True)]
+    return dataclasses.replace(track, status=status, segment=segment), jumps
+
+
+def settle_jumps(track: CameraTrack, model: int, jumps: list[Jump], bridges: list[Bridge]) -> tuple[CameraTrack, list[Jump]]:
+    """After ``model_bridge.join_models``: the parts it could not join given back to ``model``
+    as they were tracked, and each jump's outcome."""
+    tried = {b.model: b for b in bridges}
+    segment = track.segment.copy()
+    settled = []
+    for jump in jumps:
+        bridge = tried.get(jump.moved_model)
+        if bridge is None:
+            settled.append(jump)
+        elif bridge.reason is not None:
+            segment[segment == jump.moved_model] = model
+            settled.append(dataclasses.replace(jump, outcome="kept", reason=bridge.reason, bridge=bridge.to_json()))
+        else:
+            settled.append(dataclasses.replace(jump, outcome="joined", bridge=bridge.to_json()))
+    return dataclasses.replace(track, segment=segment), settled
+
+
+def made_by_jumps(jumps: list[Jump]) -> set[int]:
+    """The model numbers ``split_at_jumps`` gave parts of the aligned track."""
+    return {jump.moved_model for jump in jumps if jump.moved_model is not None}
+
+
+def _moved(jump: Jump, piece_before: int, piece_after: int, anchored: int, number: dict[int, int], dropped: set[int]) -> Jump:
+    """The jump with the part across it from the board named: after it unless the board is after
+    it; a part too short to join is dropped."""
+    side = "before" if piece_after == anchored else "after"
+    moved = piece_before if side == "before" else piece_after
+    if moved in dropped:
+        return dataclasses.replace(jump, moved_side=side, outcome="dropped")
+    return dataclasses.replace(jump, moved_model=number[moved], moved_side=side, outcome="kept")
+
+
+def _comes_back(times: np.ndarray, positions: np.ndarray, before: int, after: int) -> bool:
+    """Whether the frame after a jump lies where the walk before it would have got to."""
+    gap = times[after] - times[before]
+    velocity = mean_velocity(times[:before + 1], positions[:before + 1], times[before] - SPEED_WINDOW_S, times[before])
+    expected = positions[before] + (np.zeros(3) if velocity is None else velocity) * gap
+    return bool(np.linalg.norm(positions[after] - expected) <= REJOIN_M + REJOIN_MS * gap)
 
 
 def _runs(steps: np.ndarray, times: np.ndarray) -> list[tuple[int, int]]:

@@ -101,8 +101,9 @@ def imu_streams(R_wc: np.ndarray, p_wc: np.ndarray | None, fps: float, spans: Pa
         times = sample_times(counts, spans.starts_s, spans.ends_s)
         true = specific_force(R_wc, p_wc, fps, times) if key == "ACCL" else body_rates(R_wc, fps, times)
         read = true + rng.normal(0.0, BIAS[key], size=3) + rng.normal(0.0, NOISE[key], size=true.shape)
-        # Beyond full scale a sensor saturates (the synthetic performer's step from the protocol into
-        # a clip that starts mid-stride jolts the head camera by about 5 g for a frame).
+        # Beyond full scale (8 g) a sensor saturates: the synthetic performer's step from the protocol
+        # into a clip that starts mid-stride jolts the head camera by 5 g for a frame, which the
+        # spline through the frames overshoots to 8.
         read = np.clip(read, -INT16_FULL_SCALE / SCALE[key], INT16_FULL_SCALE / SCALE[key])
         stream = StreamData(key, NAMES[key], read @ stored_from_camera.T, scale=SCALE[key], units=UNITS[key], orin=ORIN)
         out.append((stream, counts))
