@@ -105,7 +105,8 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     jump_records = [jump.to_json() for jump in jumps]
     findings += checks.track_jumps(jump_records)
     # A part split off at a jump is reported with its jump; the bridges left are COLMAP's restarts.
-    bridges = [bridge.to_json() for bridge in bridges if bridge.model not in made_by_jumps(jumps)]
+    split_off = made_by_jumps(jumps)
+    bridges = [bridge.to_json() for bridge in bridges if bridge.model not in split_off]
     performance = times >= performance_start / fps
     findings += checks.camera_coverage(np.interp(times[performance], track.time_s, track.tracked.astype(float)) > 0.5)
     findings += checks.joined_models(bridges)

@@ -46,15 +46,18 @@ class Jump:
     from_s: float  # the last frame before the jump
     to_s: float  # the first frame after it (those between are marked lost)
     fastest_ms: float
-    rejoined: bool  # the track came back where the walk would be: nothing more to do
-    #: The model the part across the jump from the board was given (None when rejoined).
+    #: "interpolated" (the track came back where the walk would be: nothing more to do), "joined"
+    #: (by model_bridge), "kept" (could not be joined: as tracked) or "dropped" (too short to join: lost).
+    outcome: str
+    #: The model the part across the jump from the board was given (None when rejoined or dropped).
     moved_model: int | None = None
     moved_side: str = ""  # "before" or "after": which side of the jump that part is on
-    #: "interpolated" (rejoined), "joined" (by model_bridge), "kept" (could not be joined: as
-    #: tracked) or "dropped" (too short to join: lost).
-    outcome: str = "interpolated"
     reason: str | None = None  # why it could not be joined
     bridge: dict | None = None  # ``model_bridge.Bridge.to_json`` of the join tried
+
+    @property
+    def rejoined(self) -> bool:
+        return self.outcome == "interpolated"
 
     def to_json(self) -> dict:
         out = {"from_s": round(self.from_s, 3), "to_s": round(self.to_s, 3), "fastest_ms": round(self.fastest_ms, 1),
@@ -91,7 +94,8 @@ def split_at_jumps(track: CameraTrack, model: int, metres_per_unit: float, keep:
         rejoined = _comes_back(times, positions, before, after)
         if not rejoined:
             piece[after:] += 1
-        jumps.append(Jump(float(times[before]), float(times[after]), float(speeds[first_step:after].max()), rejoined))
+        jumps.append(Jump(float(times[before]), float(times[after]), float(speeds[first_step:after].max()),
+                          "interpolated" if rejoined else "kept"))
         after_of.append(after)
     anchored = int(np.bincount(piece[keep[frames] & ~lost], minlength=piece.max() + 1).argmax()) if (keep[frames] & ~lost).any() else 0
     others = [p for p in range(piece.max() + 1) if p != anchored]
@@ -140,7 +144,7 @@ def _moved(jump: Jump, piece_before: int, piece_after: int, anchored: int, numbe
     moved = piece_before if side == "before" else piece_after
     if moved in dropped:
         return dataclasses.replace(jump, moved_side=side, outcome="dropped")
-    return dataclasses.replace(jump, moved_model=number[moved], moved_side=side, outcome="kept")
+    return dataclasses.replace(jump, moved_model=number[moved], moved_side=side)
 
 
 def _comes_back(times: np.ndarray, positions: np.ndarray, before: int, after: int) -> bool:
