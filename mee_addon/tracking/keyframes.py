@@ -50,10 +50,15 @@ class Keyframes:
     blank: np.ndarray  # frames passed over as keyframes for showing almost no texture
 
 
-def detect_corners(gray: np.ndarray) -> np.ndarray:
-    """(N, 1, 2) float32 corners spread over the image, for KLT."""
-    found = cv2.goodFeaturesToTrack(gray, CORNERS, 0.01, max(gray.shape[1] // 64, 4))
+def detect_corners(gray: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """(N, 1, 2) float32 corners spread over the image (where ``mask`` is non-zero), for KLT."""
+    found = cv2.goodFeaturesToTrack(gray, CORNERS, 0.01, corner_spacing(gray), mask=mask)
     return np.zeros((0, 1, 2), np.float32) if found is None else found
+
+
+def corner_spacing(gray: np.ndarray) -> int:
+    """Least distance between two corners in pixels: 1/64 of the width, so corners spread out."""
+    return max(gray.shape[1] // 64, 4)
 
 
 def track(prev: np.ndarray, cur: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -47,6 +47,7 @@ from .colmap_map import (
     map_quality,
     seed_everything,
 )
+from .extend import extend_past_map
 from .keyframes import MIN_CORNERS, KeyframeOptions, Keyframes, select_keyframes
 from .lens_choice import BoardScan, LensChoice, choose_lens, held_to_range, priors, rounded
 from .merge import agree, camera_poses, merge_overlapping
@@ -129,11 +130,15 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         seconds["relocalise"] = time.perf_counter() - clock
     clock = time.perf_counter()
     segment_of = np.array(merge_overlapping(models))
-    views = _key_views(models, relocalised, dict(zip(keys.names, keys.indices.tolist(), strict=True)), options.tracked_points)
+    views = key_views(models, relocalised, dict(zip(keys.names, keys.indices.tolist(), strict=True)), options.tracked_points)
     cameras = [next(iter(m.cameras.values())) for m in models]
     stride = registration_stride(info.fps, options.register_fps)
     reg = register_frames(video, size, keys, views, cameras, threads, lambda f, m: report(0.7 + 0.28 * f, m), stride)
     seconds["register"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    report(0.98, "following the frames past the map's ends")
+    extended = extend_past_map(video, size, reg, views, cameras, info.fps)
+    seconds["extend"] = time.perf_counter() - clock
     reg.segment = np.where(reg.segment >= 0, segment_of[reg.segment], -1)
     traj = build_trajectory(reg, info.fps)
     registered = float(np.mean(traj.status != LOST))
@@ -154,14 +159,14 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         "models_merged": int(np.sum(segment_of != np.arange(len(models)))),
         "solved_fraction": float(np.mean(traj.status == SOLVED)),
         "interpolated_fraction": float(np.mean(traj.status == INTERPOLATED)), "registered_fraction": registered,
-        "registration_stride": stride, "lost_spans": traj.spans(LOST), "segments": traj.segments(),
+        "registration_stride": stride, "lost_spans": traj.spans(LOST), "extended_spans": extended, "segments": traj.segments(),
         "camera": _camera_report(cameras[0], lens, choice), "lens": choice.to_json(lens),
         "K": lens.K.tolist(), "pass_seconds": {k: round(v, 2) for k, v in seconds.items()}, "threads": threads,
         "stabilisation": {"stabilised": info.stabilised, **body.record}, "warnings": warnings,
     }
 
 
-def _key_views(models: list[pycolmap.Reconstruction], relocalised: dict[str, Relocalised], frame_of: dict[str, int],
+def key_views(models: list[pycolmap.Reconstruction], relocalised: dict[str, Relocalised], frame_of: dict[str, int],
                limit: int) -> dict[int, KeyView]:
     """Each placed keyframe's view by video frame: as the first model holding it holds it, and
     the keyframes no model held as relocalised into the main one, whose coordinates the

@@ -1,0 +1,203 @@
+"""Frames past the ends of the map, posed by visual odometry from the nearest mapped keyframe.
+
+COLMAP leaves a keyframe out when it sees too few of the map's points: the head walks up to
+a painted wall, or looks at a close stretch of repeated tiles. The registration only follows
+the mapped keyframes' points, so every frame after the last such keyframe was lost. Five of
+the eight synthetic takes of docs/camera-tracking.md lost the end of their performance so
+(a sixth of it to two thirds), where calibration's carry on the gyro and the last step was
+then 0.1-1.3 m off: a walk turning left into a painted wall scored 32.9 cm for that.
+
+Here the points are followed on, frame by frame, from the mapped keyframe before a lost span
+(and, for what is still lost, backwards from the one after it): the map points they carry
+pose each frame by PnP, and corners found on the way are triangulated once two posed frames
+see them from directions ``MIN_PARALLAX_DEG`` apart, so the track goes on where the map has
+no points left. Drift grows with every frame, so a span is followed for at most
+``MAX_SECONDS`` and stops at the first frame PnP cannot place.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import pycolmap
+
+from ..capture.video import iter_frames
+from .keyframes import corner_spacing, detect_corners, track
+from .register import MAX_ERROR_PX, MIN_INLIERS, KeyView, Registration, solve_pnp
+from .trajectory import LOST, build_trajectory, runs
+
+#: Longest stretch (seconds) followed past a map's end: beyond it the drift of chained
+#: frame-to-frame poses is no better than the guess that fills a lost span.
+MAX_SECONDS = 4.0
+#: How far before a lost span (seconds) the following starts, on frames already posed: the map
+#: has few points left where it ends (29 and 71 on two room takes), so the corners found on
+#: the way in, triangulated from those posed frames, are what carries the track on.
+LEAD_SECONDS = 1.0
+#: Two views of a new corner this far apart in direction fix its depth well enough. At 2°
+#: the street walks' followed heads drifted 0.4-0.9 m in 1.5 s (scale drifts with the depths).
+MIN_PARALLAX_DEG = 4.0
+#: A corner followed forward and back that lands further than this from where it started is dropped.
+MAX_ROUND_TRIP_PX = 0.5
+#: Fewer live points than this and new corners are looked for.
+REFILL_BELOW = 200
+
+
+@dataclass
+class _Points:
+    """Points followed by KLT: where they are now (OpenCV pixels), their world position where
+    known (NaN otherwise), and, for the unknown ones, the first view of them."""
+
+    xy: np.ndarray  # (N, 2)
+    xyz: np.ndarray  # (N, 3)
+    first_ray: np.ndarray  # (N, 3) unit direction in the world of the first view
+    first_centre: np.ndarray  # (N, 3) camera centre of the first view
+
+    def keep(self, mask: np.ndarray) -> None:
+        self.xy, self.xyz = self.xy[mask], self.xyz[mask]
+        self.first_ray, self.first_centre = self.first_ray[mask], self.first_centre[mask]
+
+    def add(self, xy: np.ndarray, rays: np.ndarray, centre: np.ndarray) -> None:
+        self.xy = np.concatenate([self.xy, xy])
+        self.xyz = np.concatenate([self.xyz, np.full((len(xy), 3), np.nan)])
+        self.first_ray = np.concatenate([self.first_ray, rays])
+        self.first_centre = np.concatenate([self.first_centre, np.broadcast_to(centre, (len(xy), 3))])
+
+
+def _world_rays(camera: pycolmap.Camera, xy: np.ndarray, R_cw: np.ndarray) -> np.ndarray:
+    """Unit world directions of the rays through OpenCV pixels ``xy`` of a camera turned ``R_cw``."""
+    normalised = camera.cam_from_img(xy + 0.5)
+    rays = np.concatenate([normalised, np.ones((len(xy), 1))], axis=1) @ R_cw
+    return rays / np.linalg.norm(rays, axis=1, keepdims=True)
+
+
+def _triangulate(points: _Points, rays: np.ndarray, centre: np.ndarray, max_miss_rad: float) -> np.ndarray:
+    """World positions of the unknown points seen along ``rays`` from ``centre`` now: the
+    midpoint of the rays' closest approach; NaN where the two views are too close in
+    direction, the point would lie behind either camera, or the rays pass further apart than
+    ``max_miss_rad`` seen from the first view (the current one is checked in pixels after)."""
+    out = np.full((len(rays), 3), np.nan)
+    a, b = points.first_ray, rays
+    cos = np.clip(np.sum(a * b, axis=1), -1.0, 1.0)
+    wide = np.degrees(np.arccos(cos)) >= MIN_PARALLAX_DEG
+    d = centre - points.first_centre
+    denom = 1.0 - cos ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (np.sum(a * d, axis=1) - cos * np.sum(b * d, axis=1)) / denom  # along the first ray
+        u = (cos * np.sum(a * d, axis=1) - np.sum(b * d, axis=1)) / denom  # along the second
+    near = points.first_centre + s[:, None] * a
+    miss = np.linalg.norm(near - (centre + u[:, None] * b), axis=1)
+    good = wide & (s > 0) & (u > 0)
+    good[good] &= miss[good] / s[good] < 2.0 * max_miss_rad
+    out[good] = 0.5 * (near[good] + centre + u[good, None] * b[good])
+    return out
+
+
+def _reprojection_px(camera: pycolmap.Camera, R_cw: np.ndarray, t_cw: np.ndarray, xyz: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    cam = xyz @ R_cw.T + t_cw
+    return np.linalg.norm(camera.img_from_cam(cam) - (xy + 0.5), axis=1)
+
+
+def _refill(points: _Points, gray: np.ndarray, camera: pycolmap.Camera, R_cw: np.ndarray, centre: np.ndarray) -> None:
+    """New corners away from the live points, to be triangulated later."""
+    mask = np.full(gray.shape, 255, np.uint8)
+    radius = corner_spacing(gray)
+    for x, y in points.xy.astype(int):
+        mask[max(0, y - radius):y + radius + 1, max(0, x - radius):x + radius + 1] = 0
+    corners = detect_corners(gray, mask).reshape(-1, 2).astype(np.float64)
+    if len(corners):
+        points.add(corners, _world_rays(camera, corners, R_cw), centre)
+
+
+def _followed(prev: np.ndarray, cur: np.ndarray, points: _Points) -> np.ndarray:
+    """Move ``points`` on to ``cur`` by KLT; which of them came back to where they were when
+    followed back (a corner that slid along an edge or onto a look-alike tile does not)."""
+    start = points.xy.astype(np.float32).reshape(-1, 1, 2)
+    moved, ok = track(prev, cur, start)
+    back, ok_back = track(cur, prev, moved)
+    points.xy = moved.reshape(-1, 2).astype(np.float64)
+    return ok & ok_back & (np.linalg.norm((back - start).reshape(-1, 2), axis=1) < MAX_ROUND_TRIP_PX)
+
+
+def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, reg: Registration,
+            camera: pycolmap.Camera) -> list[int]:
+    """Pose the lost frames of ``order`` (video indices from the mapped keyframe ``order[0]``
+    outwards) in ``reg``, until PnP fails; the frames posed."""
+    points = _Points(view.xy - 0.5, view.xyz.copy(), np.zeros((len(view.xy), 3)), np.zeros((len(view.xy), 3)))
+    R_cw, t_cw = view.pose.rotation.matrix(), np.asarray(view.pose.translation)
+    _refill(points, frames[order[0]], camera, R_cw, -R_cw.T @ t_cw)
+    posed = []
+    for prev, index in zip(order, order[1:], strict=False):
+        points.keep(_followed(frames[prev], frames[index], points))
+        known = np.isfinite(points.xyz[:, 0])
+        if reg.solved[index] and reg.segment[index] != view.model:
+            break  # the other side's track, in another model's coordinates
+        if reg.solved[index]:
+            R_cw, t_cw = reg.R_cw[index], reg.t_cw[index]
+        else:
+            found = solve_pnp(points.xy[known] + 0.5, points.xyz[known], camera, MIN_INLIERS)
+            if found is None:
+                break
+            pose, inliers = found
+            R_cw, t_cw = pose.rotation.matrix(), np.asarray(pose.translation)
+            reg.R_cw[index], reg.t_cw[index] = R_cw, t_cw
+            reg.segment[index], reg.solved[index], reg.inliers[index] = view.model, True, int(inliers.sum())
+            posed.append(index)
+            outliers = np.flatnonzero(known)[~inliers]
+            points.keep(~np.isin(np.arange(len(points.xy)), outliers))
+            known = np.isfinite(points.xyz[:, 0])
+        centre = -R_cw.T @ t_cw
+        unknown = np.flatnonzero(~known)
+        if len(unknown):
+            rays = _world_rays(camera, points.xy[unknown], R_cw)
+            found_xyz = _triangulate(_Points(points.xy[unknown], points.xyz[unknown], points.first_ray[unknown],
+                                             points.first_centre[unknown]), rays, centre,
+                                     MAX_ERROR_PX / camera.mean_focal_length())
+            fits = np.isfinite(found_xyz[:, 0])
+            fits[fits] = _reprojection_px(camera, R_cw, t_cw, found_xyz[fits], points.xy[unknown][fits]) < MAX_ERROR_PX
+            points.xyz[unknown[fits]] = found_xyz[fits]
+        if len(points.xy) < REFILL_BELOW:
+            _refill(points, frames[index], camera, R_cw, centre)
+    return posed
+
+
+def _anchor(views: dict[int, KeyView], reg: Registration, edge: int, step: int, lead: int) -> int | None:
+    """The mapped keyframe to follow a lost span from: ``lead`` frames or more beyond its posed
+    ``edge`` frame (``step`` -1: before it), in the model that holds ``edge``, else the
+    farthest there is; None where no keyframe of that model lies that way."""
+    if not reg.solved[edge]:
+        return None
+    same = [k for k, view in views.items() if view.model == reg.segment[edge] and (k - edge) * step >= 0]
+    if not same:
+        return None
+    far = [k for k in same if (k - edge) * step >= lead]
+    return min(far, key=lambda k: abs(k - edge)) if far else max(same, key=lambda k: abs(k - edge))
+
+
+def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Registration, views: dict[int, KeyView],
+                    cameras: list[pycolmap.Camera], fps: float) -> list[tuple[int, int]]:
+    """Pose, in ``reg``, the frames of each lost span that the mapped keyframes on either side
+    can be followed into; the runs of frames posed so."""
+    lost = build_trajectory(reg, fps).spans(LOST)
+    reach, lead = int(round(MAX_SECONDS * fps)), int(round(LEAD_SECONDS * fps))
+    plans = []  # (order of frames, view) per direction and span
+    for first, last in lost:
+        if first > 0:
+            start = _anchor(views, reg, first - 1, -1, lead)
+            if start is not None:
+                plans.append((list(range(start, min(last, first + reach - 1) + 1)), views[start]))
+        if last < len(reg.solved) - 1:
+            start = _anchor(views, reg, last + 1, 1, lead)
+            if start is not None:
+                plans.append((list(range(start, max(first, last - reach + 1) - 1, -1)), views[start]))
+    if not plans:
+        return []
+    wanted = {index for order, _ in plans for index in order}
+    frames = {index: cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) for index, _, image in iter_frames(video, size=size)
+              if index in wanted}
+    before_solved = reg.solved.copy()
+    for order, view in plans:
+        _follow(frames, order, view, reg, cameras[view.model])
+    return runs(reg.solved & ~before_solved)

@@ -1,0 +1,94 @@
+"""Frames past the end (or before the start) of the map, followed on by visual odometry.
+
+A map that stops short of the video's end, because COLMAP could not place its last keyframes
+(a wall close up, tiles), left those frames lost: on five of the eight synthetic takes of
+docs/camera-tracking.md that was the end of the performance. Here the walk down the street
+(``walk_clip``) is mapped, and then its first or last keyframes are withheld, as COLMAP
+withholds them: the frames they would have held are lost, ``extend_past_map`` follows them
+from the nearest keyframe left, and they land where the camera really was, judged by the
+truth after the Sim(3) fitted on the frames the map holds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mee_addon.lens_profiles import HERO9_WIDE
+from mee_addon.tracking.accuracy import trajectory_errors
+from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
+from mee_addon.tracking.extend import MAX_SECONDS, extend_past_map
+from mee_addon.tracking.keyframes import select_keyframes
+from mee_addon.tracking.register import register_frames
+from mee_addon.tracking.solve import key_views
+from mee_addon.tracking.trajectory import LOST, build_trajectory
+from mee_addon.tracking.walk_clip import render_walk_clip
+
+LENS = HERO9_WIDE.lens(640, 360)
+FPS = 15.0
+SECONDS = 8.0
+WITHHELD_S = 2.0
+
+
+@pytest.fixture(scope="module")
+def mapped(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("extend")
+    truth = render_walk_clip(folder / "walk.mp4", LENS, SECONDS, FPS)
+    (folder / "images").mkdir()
+    keys = select_keyframes(folder / "walk.mp4", (640, 360), folder / "images", int(SECONDS * FPS), FPS)
+    models, _ = build_map(folder / "images", keys.names, MapCamera(LENS), folder, MapOptions(threads=2))
+    assert models and models[0].num_reg_images() == len(keys.names)
+    views = key_views(models[:1], {}, dict(zip(keys.names, keys.indices.tolist(), strict=True)), 150)
+    cameras = [next(iter(models[0].cameras.values()))]
+    return folder / "walk.mp4", truth, keys, views, cameras
+
+
+def _withheld(views: dict, frames: int, end: str) -> dict:
+    cut = int(WITHHELD_S * FPS)
+    keep = (lambda i: i < frames - cut) if end == "end" else (lambda i: i >= cut)
+    return {i: v for i, v in views.items() if keep(i)}
+
+
+@pytest.mark.parametrize("end", ["end", "start"])
+def test_frames_the_map_left_out_are_followed_to_where_the_camera_was(mapped, end):
+    video, truth, keys, views, cameras = mapped
+    frames = keys.frames
+    short = _withheld(views, frames, end)
+    reg = register_frames(video, (640, 360), keys, short, cameras, threads=2)
+    lost_before = build_trajectory(reg, FPS).status == LOST
+    assert lost_before.sum() >= WITHHELD_S * FPS * 0.5  # the withheld keyframes' frames are lost
+    held = ~lost_before
+    extended = extend_past_map(video, (640, 360), reg, short, cameras, FPS)
+    traj = build_trajectory(reg, FPS)
+    assert extended and not (traj.status == LOST).any()
+    assert set(traj.segment.tolist()) == {0}
+    ang, pos = trajectory_errors(traj.R_wc, traj.p_wc, truth.R_wc, truth.p_wc, held)
+    # 2 s of walking (2.8 m) followed from the last keyframe: centimetres off, not the metres a held pose is.
+    assert np.median(pos[lost_before]) < 3.0 and pos[lost_before].max() < 6.0
+    assert ang[lost_before].max() < 0.6
+
+
+def test_following_is_the_same_every_run(mapped):
+    """Issue 13 asks the same video to give the same trajectory: KLT and PnP (seeded) here."""
+    video, _, keys, views, cameras = mapped
+    short = _withheld(views, keys.frames, "end")
+    runs = []
+    for _ in range(2):
+        reg = register_frames(video, (640, 360), keys, short, cameras, threads=2)
+        runs.append((extend_past_map(video, (640, 360), reg, short, cameras, FPS), reg))
+    (spans_a, a), (spans_b, b) = runs
+    assert spans_a == spans_b and spans_a
+    assert np.array_equal(a.R_cw, b.R_cw) and np.array_equal(a.t_cw, b.t_cw) and np.array_equal(a.inliers, b.inliers)
+
+
+def test_a_span_is_followed_no_further_than_max_seconds(mapped):
+    """Drift grows with every chained frame: past MAX_SECONDS a lost frame stays lost."""
+    video, _, keys, views, cameras = mapped
+    first_only = {i: v for i, v in views.items() if i < 5}
+    reg = register_frames(video, (640, 360), keys, first_only, cameras, threads=2)
+    lost_before = int((build_trajectory(reg, FPS).status == LOST).sum())
+    extend_past_map(video, (640, 360), reg, first_only, cameras, FPS)
+    lost_after = int((build_trajectory(reg, FPS).status == LOST).sum())
+    assert lost_before > MAX_SECONDS * FPS + 10
+    assert 0 < lost_before - lost_after <= MAX_SECONDS * FPS
+
