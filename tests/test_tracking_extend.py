@@ -28,6 +28,7 @@ LENS = HERO9_WIDE.lens(640, 360)
 FPS = 15.0
 SECONDS = 8.0
 WITHHELD_S = 2.0
+ONE_SEGMENT = np.array([0])  # the one model is segment 0
 
 
 @pytest.fixture(scope="module")
@@ -43,27 +44,30 @@ def mapped(tmp_path_factory):
     return folder / "walk.mp4", truth, keys, views, cameras
 
 
-def _withheld(views: dict, frames: int, end: str) -> dict:
+def _withheld(views: dict, frames: int, where: str) -> dict:
+    """The views without the keyframes of the first or last WITHHELD_S, or of the 2 s from 3 s on."""
     cut = int(WITHHELD_S * FPS)
-    keep = (lambda i: i < frames - cut) if end == "end" else (lambda i: i >= cut)
-    return {i: v for i, v in views.items() if keep(i)}
+    held = {"end": lambda i: i < frames - cut, "start": lambda i: i >= cut,
+            "middle": lambda i: not 3 * FPS <= i < 3 * FPS + cut}[where]
+    return {i: v for i, v in views.items() if held(i)}
 
 
-@pytest.mark.parametrize("end", ["end", "start"])
-def test_frames_the_map_left_out_are_followed_to_where_the_camera_was(mapped, end):
+@pytest.mark.parametrize(("where", "stride"), [("end", 1), ("start", 1), ("middle", 1), ("end", 2)])
+def test_frames_the_map_left_out_are_followed_to_where_the_camera_was(mapped, where, stride):
+    """Stride 2 is how a 60 fps take is registered: the frames between strides are no loss."""
     video, truth, keys, views, cameras = mapped
-    frames = keys.frames
-    short = _withheld(views, frames, end)
-    reg = register_frames(video, (640, 360), keys, short, cameras, threads=2)
+    short = _withheld(views, keys.frames, where)
+    reg = register_frames(video, (640, 360), keys, short, cameras, threads=2, stride=stride)
     lost_before = build_trajectory(reg, FPS).status == LOST
     assert lost_before.sum() >= WITHHELD_S * FPS * 0.5  # the withheld keyframes' frames are lost
-    held = ~lost_before
-    extended = extend_past_map(video, (640, 360), reg, short, cameras, FPS)
+    held = ~lost_before & reg.solved
+    extended = extend_past_map(video, (640, 360), reg, short, cameras, ONE_SEGMENT, FPS)
     traj = build_trajectory(reg, FPS)
-    assert extended and not (traj.status == LOST).any()
-    assert set(traj.segment.tolist()) == {0}
+    assert not (traj.status == LOST).any() and set(traj.segment.tolist()) == {0}
+    assert sum(last - first + 1 for first, last in extended) == lost_before.sum()  # only lost frames are posed
+    assert len(extended) <= 2  # the span in one run, or two where both sides' following meet
     ang, pos = trajectory_errors(traj.R_wc, traj.p_wc, truth.R_wc, truth.p_wc, held)
-    # 2 s of walking (2.8 m) followed from the last keyframe: centimetres off, not the metres a held pose is.
+    # 2 s of walking (2.8 m) followed from the keyframe beside: centimetres off, not the metres a held pose is.
     assert np.median(pos[lost_before]) < 3.0 and pos[lost_before].max() < 6.0
     assert ang[lost_before].max() < 0.6
 
@@ -75,7 +79,7 @@ def test_following_is_the_same_every_run(mapped):
     runs = []
     for _ in range(2):
         reg = register_frames(video, (640, 360), keys, short, cameras, threads=2)
-        runs.append((extend_past_map(video, (640, 360), reg, short, cameras, FPS), reg))
+        runs.append((extend_past_map(video, (640, 360), reg, short, cameras, ONE_SEGMENT, FPS), reg))
     (spans_a, a), (spans_b, b) = runs
     assert spans_a == spans_b and spans_a
     assert np.array_equal(a.R_cw, b.R_cw) and np.array_equal(a.t_cw, b.t_cw) and np.array_equal(a.inliers, b.inliers)
@@ -87,8 +91,8 @@ def test_a_span_is_followed_no_further_than_max_seconds(mapped):
     first_only = {i: v for i, v in views.items() if i < 5}
     reg = register_frames(video, (640, 360), keys, first_only, cameras, threads=2)
     lost_before = int((build_trajectory(reg, FPS).status == LOST).sum())
-    extend_past_map(video, (640, 360), reg, first_only, cameras, FPS)
+    extend_past_map(video, (640, 360), reg, first_only, cameras, ONE_SEGMENT, FPS)
     lost_after = int((build_trajectory(reg, FPS).status == LOST).sum())
     assert lost_before > MAX_SECONDS * FPS + 10
-    assert 0 < lost_before - lost_after <= MAX_SECONDS * FPS
+    assert 0.8 * MAX_SECONDS * FPS <= lost_before - lost_after <= MAX_SECONDS * FPS
 

@@ -27,7 +27,7 @@ import pycolmap
 from ..capture.video import iter_frames
 from .keyframes import corner_spacing, detect_corners, track
 from .register import MAX_ERROR_PX, MIN_INLIERS, KeyView, Registration, solve_pnp
-from .trajectory import LOST, build_trajectory, runs
+from .trajectory import LOST, Trajectory, build_trajectory, runs
 
 #: Longest stretch (seconds) followed past a map's end: beyond it the drift of chained
 #: frame-to-frame poses is no better than the guess that fills a lost span.
@@ -121,32 +121,34 @@ def _followed(prev: np.ndarray, cur: np.ndarray, points: _Points) -> np.ndarray:
     return ok & ok_back & (np.linalg.norm((back - start).reshape(-1, 2), axis=1) < MAX_ROUND_TRIP_PX)
 
 
-def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, reg: Registration,
-            camera: pycolmap.Camera) -> list[int]:
-    """Pose the lost frames of ``order`` (video indices from the mapped keyframe ``order[0]``
-    outwards) in ``reg``, until PnP fails; the frames posed."""
+def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segment: int, reg: Registration,
+            lost: np.ndarray, camera: pycolmap.Camera) -> None:
+    """Pose the ``lost`` frames of ``order`` (video indices from the mapped keyframe ``order[0]``
+    outwards) in ``reg``, as ``segment``, until PnP fails on one. Frames that are neither posed
+    nor lost (left to interpolation: between two strides of a 60 fps take's registration, or
+    a short gap) are posed to triangulate from, and left to the interpolation."""
     points = _Points(view.xy - 0.5, view.xyz.copy(), np.zeros((len(view.xy), 3)), np.zeros((len(view.xy), 3)))
     R_cw, t_cw = view.pose.rotation.matrix(), np.asarray(view.pose.translation)
     _refill(points, frames[order[0]], camera, R_cw, -R_cw.T @ t_cw)
-    posed = []
     for prev, index in zip(order, order[1:], strict=False):
         points.keep(_followed(frames[prev], frames[index], points))
         known = np.isfinite(points.xyz[:, 0])
-        if reg.solved[index] and reg.segment[index] != view.model:
-            break  # the other side's track, in another model's coordinates
         if reg.solved[index]:
+            if reg.segment[index] != segment:
+                return  # the other side's track, in another model's coordinates
             R_cw, t_cw = reg.R_cw[index], reg.t_cw[index]
         else:
             found = solve_pnp(points.xy[known] + 0.5, points.xyz[known], camera, MIN_INLIERS)
             if found is None:
-                break
+                if lost[index]:
+                    return
+                continue  # a frame left to interpolation: no loss, and nothing to triangulate from
             pose, inliers = found
             R_cw, t_cw = pose.rotation.matrix(), np.asarray(pose.translation)
-            reg.R_cw[index], reg.t_cw[index] = R_cw, t_cw
-            reg.segment[index], reg.solved[index], reg.inliers[index] = view.model, True, int(inliers.sum())
-            posed.append(index)
-            outliers = np.flatnonzero(known)[~inliers]
-            points.keep(~np.isin(np.arange(len(points.xy)), outliers))
+            if lost[index]:
+                reg.R_cw[index], reg.t_cw[index] = R_cw, t_cw
+                reg.segment[index], reg.solved[index], reg.inliers[index] = segment, True, int(inliers.sum())
+            points.keep(~np.isin(np.arange(len(points.xy)), np.flatnonzero(known)[~inliers]))
             known = np.isfinite(points.xyz[:, 0])
         centre = -R_cw.T @ t_cw
         unknown = np.flatnonzero(~known)
@@ -160,44 +162,85 @@ def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, reg:
             points.xyz[unknown[fits]] = found_xyz[fits]
         if len(points.xy) < REFILL_BELOW:
             _refill(points, frames[index], camera, R_cw, centre)
-    return posed
 
 
-def _anchor(views: dict[int, KeyView], reg: Registration, edge: int, step: int, lead: int) -> int | None:
-    """The mapped keyframe to follow a lost span from: ``lead`` frames or more beyond its posed
-    ``edge`` frame (``step`` -1: before it), in the model that holds ``edge``, else the
-    farthest there is; None where no keyframe of that model lies that way."""
-    if not reg.solved[edge]:
+def _anchor(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory, edge: int, step: int,
+            lead: int) -> int | None:
+    """The mapped keyframe to follow a lost span from: within the unbroken run of posed frames
+    of one segment that ends at ``edge`` (``step`` -1: the run lies before it), the nearest
+    ``lead`` frames or more from it, else the farthest there is; None where that run holds none."""
+    segment, k = traj.segment[edge], edge
+    while 0 <= k + step < len(traj.segment) and traj.segment[k + step] == segment:
+        k += step
+    near, far = sorted((edge, k))
+    inside = [i for i, view in views.items() if near <= i <= far and segment_of[view.model] == segment]
+    if not inside:
         return None
-    same = [k for k, view in views.items() if view.model == reg.segment[edge] and (k - edge) * step >= 0]
-    if not same:
-        return None
-    far = [k for k in same if (k - edge) * step >= lead]
-    return min(far, key=lambda k: abs(k - edge)) if far else max(same, key=lambda k: abs(k - edge))
+    distant = [i for i in inside if abs(i - edge) >= lead]
+    return min(distant, key=lambda i: abs(i - edge)) if distant else max(inside, key=lambda i: abs(i - edge))
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """One direction of following into one lost span: frames from the anchor keyframe outwards."""
+
+    order: list[int]
+    span: tuple[int, int]
+
+    @property
+    def needs_up_to(self) -> int:
+        return max(self.order[0], self.order[-1])
+
+
+def _plans(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory, fps: float) -> list[_Plan]:
+    """Forward into each lost span from before it, then backward from after it, at most
+    MAX_SECONDS into it each way; forward only to the span's middle where a keyframe after it
+    can follow the rest, so neither side drifts further than it must (a 2 s gap in a street
+    walk: 6.6 cm at the far end followed from one side)."""
+    reach, lead = int(round(MAX_SECONDS * fps)), int(round(LEAD_SECONDS * fps))
+    plans = []
+    for first, last in traj.spans(LOST):
+        before = _anchor(views, segment_of, traj, first - 1, -1, lead) if first > 0 else None
+        after = _anchor(views, segment_of, traj, last + 1, 1, lead) if last < len(traj.status) - 1 else None
+        if before is not None:
+            end = min(last, first + reach - 1, (first + last) // 2 if after is not None else last)
+            plans.append(_Plan(list(range(before, end + 1)), (first, last)))
+        if after is not None:
+            plans.append(_Plan(list(range(after, max(first, last - reach + 1) - 1, -1)), (first, last)))
+    return sorted(plans, key=lambda plan: plan.needs_up_to)
 
 
 def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Registration, views: dict[int, KeyView],
-                    cameras: list[pycolmap.Camera], fps: float) -> list[tuple[int, int]]:
-    """Pose, in ``reg``, the frames of each lost span that the mapped keyframes on either side
-    can be followed into; the runs of frames posed so."""
-    lost = build_trajectory(reg, fps).spans(LOST)
-    reach, lead = int(round(MAX_SECONDS * fps)), int(round(LEAD_SECONDS * fps))
-    plans = []  # (order of frames, view) per direction and span
-    for first, last in lost:
-        if first > 0:
-            start = _anchor(views, reg, first - 1, -1, lead)
-            if start is not None:
-                plans.append((list(range(start, min(last, first + reach - 1) + 1)), views[start]))
-        if last < len(reg.solved) - 1:
-            start = _anchor(views, reg, last + 1, 1, lead)
-            if start is not None:
-                plans.append((list(range(start, max(first, last - reach + 1) - 1, -1)), views[start]))
+                    cameras: list[pycolmap.Camera], segment_of: np.ndarray, fps: float) -> list[tuple[int, int]]:
+    """Pose, in ``reg`` (its segments already merged: ``segment_of`` maps each model to its
+    segment), the frames of each lost span that the mapped keyframes on either side can be
+    followed into; the runs of frames posed so.
+
+    The video is decoded once, and each plan runs as soon as its last frame is in, so only the
+    frames of the plans still to run are held (five seconds of frames a direction). Where the
+    forward and the backward following meet inside a span, the poses are each side's own."""
+    traj = build_trajectory(reg, fps)
+    lost = traj.status == LOST
+    plans = _plans(views, segment_of, traj, fps)
     if not plans:
         return []
-    wanted = {index for order, _ in plans for index in order}
-    frames = {index: cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) for index, _, image in iter_frames(video, size=size)
-              if index in wanted}
+    wanted = {index for plan in plans for index in plan.order}
     before_solved = reg.solved.copy()
-    for order, view in plans:
-        _follow(frames, order, view, reg, cameras[view.model])
+    frames: dict[int, np.ndarray] = {}
+    for index, _, image in iter_frames(video, size=size):
+        if index in wanted:
+            frames[index] = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        while plans and plans[0].needs_up_to == index:
+            plan = plans.pop(0)
+            order = plan.order
+            still = [i for i in range(plan.span[0], plan.span[1] + 1) if lost[i] and not reg.solved[i]]
+            if still and plan.order[0] > plan.span[1]:  # backward: only as far as the forward one left off
+                order = [i for i in plan.order if i >= min(still)]
+            if still:
+                view = views[plan.order[0]]
+                _follow(frames, order, view, int(segment_of[view.model]), reg, lost, cameras[view.model])
+            needed = min((min(p.order) for p in plans), default=index + 1)
+            frames = {i: frame for i, frame in frames.items() if i >= needed}
+        if not plans:
+            break
     return runs(reg.solved & ~before_solved)

@@ -135,11 +135,11 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     stride = registration_stride(info.fps, options.register_fps)
     reg = register_frames(video, size, keys, views, cameras, threads, lambda f, m: report(0.7 + 0.28 * f, m), stride)
     seconds["register"] = time.perf_counter() - clock
+    reg.segment = np.where(reg.segment >= 0, segment_of[reg.segment], -1)
     clock = time.perf_counter()
     report(0.98, "following the frames past the map's ends")
-    extended = extend_past_map(video, size, reg, views, cameras, info.fps)
+    extended = extend_past_map(video, size, reg, views, cameras, segment_of, info.fps)
     seconds["extend"] = time.perf_counter() - clock
-    reg.segment = np.where(reg.segment >= 0, segment_of[reg.segment], -1)
     traj = build_trajectory(reg, info.fps)
     registered = float(np.mean(traj.status != LOST))
     if registered < MIN_REGISTERED:
