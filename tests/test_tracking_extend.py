@@ -20,7 +20,7 @@ from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
 from mee_addon.tracking.extend import MAX_SECONDS, extend_past_map
 from mee_addon.tracking.keyframes import select_keyframes
 from mee_addon.tracking.register import register_frames
-from mee_addon.tracking.solve import key_views
+from mee_addon.tracking.solve import followed_warning, key_views
 from mee_addon.tracking.trajectory import LOST, build_trajectory
 from mee_addon.tracking.walk_clip import render_walk_clip
 
@@ -96,3 +96,10 @@ def test_a_span_is_followed_no_further_than_max_seconds(mapped):
     assert lost_before > MAX_SECONDS * FPS + 10
     assert 0.8 * MAX_SECONDS * FPS <= lost_before - lost_after <= MAX_SECONDS * FPS
 
+
+
+def test_a_second_or_more_followed_is_a_warning_naming_the_frames():
+    assert followed_warning([(1306, 1306), (1308, 1358)], 30.0) == (
+        "frames 1308-1358 were followed past where the map ends, frame to frame, which drifts (centimetres a "
+        "second, more towards a blank wall): check the head's path there in the viewport")
+    assert followed_warning([(271, 275), (325, 330)], 30.0) is None

@@ -71,6 +71,8 @@ MAX_UNIT_FOCAL = 0.05
 BENT_MAP_MIN_SHARE = 0.5
 #: Below this fraction of frames with a pose the result is not a trajectory.
 MIN_REGISTERED = 0.2
+#: Frames followed past the map's end for this long (seconds) or longer get a warning.
+WARN_FOLLOWED_S = 1.0
 _TEXTURE_FIX = ("Film a scene with visible detail (not bare walls) in good light, keep the lens uncovered, "
                 "and turn the head more slowly")
 
@@ -140,6 +142,8 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     report(0.98, "following the frames past the map's ends")
     extended = extend_past_map(video, size, reg, views, cameras, segment_of, info.fps)
     seconds["extend"] = time.perf_counter() - clock
+    if (followed := followed_warning(extended, info.fps)) is not None:
+        warnings.append(followed)
     traj = build_trajectory(reg, info.fps)
     registered = float(np.mean(traj.status != LOST))
     if registered < MIN_REGISTERED:
@@ -345,6 +349,15 @@ def _remap(keys: Keyframes, work: Path, camera: MapCamera, options: MapOptions, 
 def _coverage(models: list[pycolmap.Reconstruction], keys: Keyframes) -> float:
     """Fraction of the keyframes the largest model holds."""
     return models[0].num_reg_images() / len(keys.names) if models else 0.0
+
+
+def followed_warning(extended: list[tuple[int, int]], fps: float) -> str | None:
+    """What the user is told of the runs of frames ``extend`` followed for WARN_FOLLOWED_S or longer."""
+    long_followed = [(a, b) for a, b in extended if (b - a + 1) / fps >= WARN_FOLLOWED_S]
+    if not long_followed:
+        return None
+    return (f"{_describe(long_followed)} were followed past where the map ends, frame to frame, which drifts "
+            "(centimetres a second, more towards a blank wall): check the head's path there in the viewport")
 
 
 def _describe(spans: list[tuple[int, int]], limit: int = 5) -> str:
