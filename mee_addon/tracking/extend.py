@@ -73,21 +73,23 @@ def _world_rays(camera: pycolmap.Camera, xy: np.ndarray, R_cw: np.ndarray) -> np
     return rays / np.linalg.norm(rays, axis=1, keepdims=True)
 
 
-def _triangulate(points: _Points, rays: np.ndarray, centre: np.ndarray, max_miss_rad: float) -> np.ndarray:
-    """World positions of the unknown points seen along ``rays`` from ``centre`` now: the
+def _triangulate(first_ray: np.ndarray, first_centre: np.ndarray, rays: np.ndarray, centre: np.ndarray,
+                 max_miss_rad: float) -> np.ndarray:
+    """World positions of points first seen along ``first_ray`` from ``first_centre`` and now
+    along ``rays`` from ``centre``: the
     midpoint of the rays' closest approach; NaN where the two views are too close in
     direction, the point would lie behind either camera, or the rays pass further apart than
     ``max_miss_rad`` seen from the first view (the current one is checked in pixels after)."""
     out = np.full((len(rays), 3), np.nan)
-    a, b = points.first_ray, rays
+    a, b = first_ray, rays
     cos = np.clip(np.sum(a * b, axis=1), -1.0, 1.0)
     wide = np.degrees(np.arccos(cos)) >= MIN_PARALLAX_DEG
-    d = centre - points.first_centre
+    d = centre - first_centre
     denom = 1.0 - cos ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
         s = (np.sum(a * d, axis=1) - cos * np.sum(b * d, axis=1)) / denom  # along the first ray
         u = (cos * np.sum(a * d, axis=1) - np.sum(b * d, axis=1)) / denom  # along the second
-    near = points.first_centre + s[:, None] * a
+    near = first_centre + s[:, None] * a
     miss = np.linalg.norm(near - (centre + u[:, None] * b), axis=1)
     good = wide & (s > 0) & (u > 0)
     good[good] &= miss[good] / s[good] < 2.0 * max_miss_rad
@@ -148,14 +150,15 @@ def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segm
             if lost[index]:
                 reg.R_cw[index], reg.t_cw[index] = R_cw, t_cw
                 reg.segment[index], reg.solved[index], reg.inliers[index] = segment, True, int(inliers.sum())
-            points.keep(~np.isin(np.arange(len(points.xy)), np.flatnonzero(known)[~inliers]))
+            outlier = np.zeros(len(points.xy), bool)
+            outlier[np.flatnonzero(known)[~inliers]] = True
+            points.keep(~outlier)
             known = np.isfinite(points.xyz[:, 0])
         centre = -R_cw.T @ t_cw
         unknown = np.flatnonzero(~known)
         if len(unknown):
             rays = _world_rays(camera, points.xy[unknown], R_cw)
-            found_xyz = _triangulate(_Points(points.xy[unknown], points.xyz[unknown], points.first_ray[unknown],
-                                             points.first_centre[unknown]), rays, centre,
+            found_xyz = _triangulate(points.first_ray[unknown], points.first_centre[unknown], rays, centre,
                                      MAX_ERROR_PX / camera.mean_focal_length())
             fits = np.isfinite(found_xyz[:, 0])
             fits[fits] = _reprojection_px(camera, R_cw, t_cw, found_xyz[fits], points.xy[unknown][fits]) < MAX_ERROR_PX
@@ -232,11 +235,10 @@ def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Regist
             frames[index] = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         while plans and plans[0].needs_up_to == index:
             plan = plans.pop(0)
-            order = plan.order
             still = [i for i in range(plan.span[0], plan.span[1] + 1) if lost[i] and not reg.solved[i]]
-            if still and plan.order[0] > plan.span[1]:  # backward: only as far as the forward one left off
-                order = [i for i in plan.order if i >= min(still)]
             if still:
+                backward = plan.order[0] > plan.span[1]  # only as far as the forward one left off
+                order = [i for i in plan.order if i >= still[0]] if backward else plan.order
                 view = views[plan.order[0]]
                 _follow(frames, order, view, int(segment_of[view.model]), reg, lost, cameras[view.model])
             needed = min((min(p.order) for p in plans), default=index + 1)
