@@ -43,7 +43,7 @@ def jumped_walk(ghost: bool) -> tuple[CameraTrack, np.ndarray]:
 def test_a_jump_that_comes_back_only_loses_its_frames():
     track, _ = jumped_walk(ghost=False)
     cut, jumps = split_at_jumps(track, 0, METRES_PER_UNIT, BOARD)
-    assert [(j.rejoined, j.outcome, j.moved_model) for j in jumps] == [(True, "interpolated", None)]
+    assert [(j.outcome, j.moved_model) for j in jumps] == [("interpolated", None)]
     assert jumps[0].fastest_ms > 50
     assert (jumps[0].from_s, jumps[0].to_s) == ((JUMP.start - 1) / FPS, JUMP.stop / FPS)
     assert not cut.tracked[JUMP].any()
@@ -54,7 +54,7 @@ def test_a_jump_that_comes_back_only_loses_its_frames():
 def test_a_track_that_went_on_elsewhere_becomes_a_model_joined_back_where_the_walk_went():
     track, p_true = jumped_walk(ghost=True)
     cut, jumps = split_at_jumps(track, 0, METRES_PER_UNIT, BOARD)
-    assert [(j.rejoined, j.moved_side, j.moved_model) for j in jumps] == [(False, "after", 2)]
+    assert [(j.outcome, j.moved_side, j.moved_model) for j in jumps] == [("kept", "after", 2)]
     after = np.arange(JUMP.stop, FRAMES)
     assert not cut.tracked[JUMP].any() and (cut.segment[after] == 2).all() and (cut.segment[OWN_START:JUMP.start] == 0).all()
     joined, bridges = join_models(cut, 0, camera_gyro(FRAMES / FPS), METRES_PER_UNIT)
@@ -70,7 +70,7 @@ def test_the_part_with_the_board_keeps_the_aligned_models_number_and_the_part_be
     track, p_true = jumped_walk(ghost=True)
     board_late = np.arange(FRAMES) >= 240
     cut, jumps = split_at_jumps(track, 0, METRES_PER_UNIT, board_late)
-    assert [(j.rejoined, j.moved_side, j.moved_model) for j in jumps] == [(False, "before", 2)]
+    assert [(j.outcome, j.moved_side, j.moved_model) for j in jumps] == [("kept", "before", 2)]
     assert (cut.segment[JUMP.stop:] == 0).all() and (cut.segment[OWN_START:JUMP.start] == 2).all()
     joined, bridges = join_models(cut, 0, camera_gyro(FRAMES / FPS), METRES_PER_UNIT)
     joined, jumps = settle_jumps(joined, 0, jumps, bridges)
@@ -78,6 +78,24 @@ def test_the_part_with_the_board_keeps_the_aligned_models_number_and_the_part_be
     # The aligned part is the ghost: the part before lands where the ghost walk came from.
     ghost_start = track.p_wc[JUMP.stop]
     assert np.linalg.norm(joined.p_wc[JUMP.start - 1] - ghost_start) * METRES_PER_UNIT < 2.0
+
+
+def test_a_second_jump_that_lands_back_on_the_map_drops_the_excursion_and_goes_on_in_the_boards_model():
+    track, p_true = jumped_walk(ghost=True)
+    home = slice(255, 263)  # 0.27 s of wandering, then the map takes over again where the walk is
+    p_wc = track.p_wc.copy()
+    p_wc[home] += np.random.default_rng(6).normal(0.0, 3.0, size=(home.stop - home.start, 3)) / METRES_PER_UNIT
+    p_wc[home.stop:] = p_true[home.stop:]
+    cut, jumps = split_at_jumps(dataclasses.replace(track, p_wc=p_wc), 0, METRES_PER_UNIT, BOARD)
+    assert [(j.outcome, j.moved_side, j.moved_model) for j in jumps] == [("dropped", "after", None), ("returned", "", None)]
+    assert (jumps[1].from_s, jumps[1].to_s) == ((home.start - 1) / FPS, home.stop / FPS)
+    assert not cut.tracked[JUMP.start:home.stop].any() and cut.tracked[JUMP.start - 1]
+    assert (cut.segment[home.stop:] == 0).all() and (cut.segment[OWN_START:JUMP.start] == 0).all()
+    np.testing.assert_array_equal(cut.p_wc[home.stop:], p_true[home.stop:])
+    joined, bridges = join_models(cut, 0, camera_gyro(FRAMES / FPS), METRES_PER_UNIT)
+    assert [b.model for b in bridges] == [1]  # only COLMAP's own other model is left to join
+    finding = checks.track_jumps([j.to_json() for j in jumps])[1]
+    assert "came back where the walk was before an earlier jump, so the frames between were dropped" in finding.message
 
 
 def test_without_a_gyro_the_part_across_a_jump_is_kept_as_tracked_and_the_finding_says_so():
@@ -113,7 +131,7 @@ def test_a_frame_alone_past_a_jump_at_the_end_is_dropped_with_it():
     assert not cut.tracked[-1] and cut.tracked[-2]
 
 
-@pytest.mark.parametrize("outcome", ["interpolated", "joined", "dropped"])
+@pytest.mark.parametrize("outcome", ["interpolated", "returned", "joined", "dropped"])
 def test_each_outcome_is_worded(outcome):
     jump = {"from_s": 6.6, "to_s": 7.3, "fastest_ms": 135.5, "outcome": outcome, "moved_side": "after"}
     finding, = checks.track_jumps([jump])

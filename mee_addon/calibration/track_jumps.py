@@ -7,7 +7,9 @@ performance ended 11 m under the floor. Every pose there had 110-200 inliers; on
 shows it. Once the map is aligned its units are metres, and no head moves
 ``MAX_STEP_SPEED_MS`` from one frame to the next, so the frames of such a run are marked lost.
 Where the track comes back to where the walk would have got to, that is all (the gap is
-interpolated, as any lost frames are). Where it does not, the part across the jump from the
+interpolated, as any lost frames are); likewise where a later jump lands back where the walk
+was before an earlier one (the map took over again after a ghost excursion, which is dropped).
+Where it does neither, the part across the jump from the
 board is in coordinates of its own and becomes a model of its own, for ``model_bridge`` to
 join across the gap with the camera's gyro and the walk's speed, as it joins a model COLMAP
 started afresh. A part that cannot be joined is given back to the aligned model as it was
@@ -37,6 +39,10 @@ SETTLE_S = 0.5
 #: sped up or slowed down meanwhile).
 REJOIN_M = 0.3
 REJOIN_MS = 1.0
+#: A jump is read as landing back on a part before an earlier jump only this soon (seconds) after
+#: that part's last frame: with the bound above growing a metre a second, a later landing could
+#: as well be a ghost copy of the street a few metres off.
+RETURN_WITHIN_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -46,23 +52,21 @@ class Jump:
     from_s: float  # the last frame before the jump
     to_s: float  # the first frame after it (those between are marked lost)
     fastest_ms: float
-    #: "interpolated" (the track came back where the walk would be: nothing more to do), "joined"
-    #: (by model_bridge), "kept" (could not be joined: as tracked) or "dropped" (too short to join: lost).
+    #: "interpolated" (the track came back where the walk would be: nothing more to do), "returned"
+    #: (it landed back where the walk was before an earlier jump: what lies between is dropped),
+    #: "joined" (by model_bridge), "kept" (could not be joined: as tracked) or "dropped" (too
+    #: short to join, or an excursion the track returned from: lost).
     outcome: str
-    #: The model the part across the jump from the board was given (None when rejoined or dropped).
+    #: The model the part across the jump from the board was given (None when it came back or was dropped).
     moved_model: int | None = None
     moved_side: str = ""  # "before" or "after": which side of the jump that part is on
     reason: str | None = None  # why it could not be joined
     bridge: dict | None = None  # ``model_bridge.Bridge.to_json`` of the join tried
 
-    @property
-    def rejoined(self) -> bool:
-        return self.outcome == "interpolated"
-
     def to_json(self) -> dict:
         out = {"from_s": round(self.from_s, 3), "to_s": round(self.to_s, 3), "fastest_ms": round(self.fastest_ms, 1),
                "outcome": self.outcome}
-        if not self.rejoined:
+        if self.moved_side:
             out["moved_side"] = self.moved_side
         if self.reason is not None:
             out["reason"] = self.reason
@@ -86,16 +90,22 @@ def split_at_jumps(track: CameraTrack, model: int, metres_per_unit: float, keep:
     if not runs:
         return track, []
     lost = np.zeros(len(frames), dtype=bool)
-    piece = np.zeros(len(frames), dtype=int)  # which part between unrejoined jumps each frame is in
+    piece = np.zeros(len(frames), dtype=int)  # which coordinates (a part between unrejoined jumps) each frame is in
     jumps, after_of = [], []
     for first_step, last_step in runs:
         before, after = first_step, last_step + 1
         lost[before + 1:after] = True
-        rejoined = _comes_back(times, positions, before, after)
-        if not rejoined:
-            piece[after:] += 1
-        jumps.append(Jump(float(times[before]), float(times[after]), float(speeds[first_step:after].max()),
-                          "interpolated" if rejoined else "kept"))
+        outcome = "interpolated" if _comes_back(times, positions, before, after) else "kept"
+        if outcome == "kept":
+            home = _earlier_part_resumed(times, positions, piece, lost, before, after)
+            if home is None:
+                piece[after:] = piece.max() + 1
+            else:  # the excursion in between is dropped: the head is interpolated across it
+                part, left = home
+                lost[left + 1:after] = True
+                piece[after:] = part
+                outcome = "returned"
+        jumps.append(Jump(float(times[before]), float(times[after]), float(speeds[first_step:after].max()), outcome))
         after_of.append(after)
     anchored = int(np.bincount(piece[keep[frames] & ~lost], minlength=piece.max() + 1).argmax()) if (keep[frames] & ~lost).any() else 0
     others = [p for p in range(piece.max() + 1) if p != anchored]
@@ -109,7 +119,7 @@ def split_at_jumps(track: CameraTrack, model: int, metres_per_unit: float, keep:
     status, segment = track.status.copy(), track.segment.copy()
     status[frames[lost]], segment[frames[lost]] = 0, -1
     segment[frames[~lost]] = [number[p] for p in piece[~lost]]
-    jumps = [jump if jump.rejoined else _moved(jump, piece[after - 1], piece[after], anchored, number, dropped)
+    jumps = [jump if jump.outcome != "kept" else _moved(jump, piece[after - 1], piece[after], anchored, number, dropped)
              for jump, after in zip(jumps, after_of, strict=True)]
     return dataclasses.replace(track, status=status, segment=segment), jumps
 
@@ -147,12 +157,32 @@ def _moved(jump: Jump, piece_before: int, piece_after: int, anchored: int, numbe
     return dataclasses.replace(jump, moved_model=number[moved], moved_side=side)
 
 
-def _comes_back(times: np.ndarray, positions: np.ndarray, before: int, after: int) -> bool:
-    """Whether the frame after a jump lies where the walk before it would have got to."""
+def _comes_back(times: np.ndarray, positions: np.ndarray, before: int, after: int,
+                walked: np.ndarray | None = None) -> bool:
+    """Whether the frame after a jump lies where the walk up to frame ``before`` would have got to
+    (its speed read off the frames ``walked``, a mask, all of them by default)."""
     gap = times[after] - times[before]
-    velocity = mean_velocity(times[:before + 1], positions[:before + 1], times[before] - SPEED_WINDOW_S, times[before])
+    upto = np.arange(len(times)) <= before
+    walked = upto if walked is None else walked & upto
+    velocity = mean_velocity(times[walked], positions[walked], times[before] - SPEED_WINDOW_S, times[before])
     expected = positions[before] + (np.zeros(3) if velocity is None else velocity) * gap
     return bool(np.linalg.norm(positions[after] - expected) <= REJOIN_M + REJOIN_MS * gap)
+
+
+def _earlier_part_resumed(times: np.ndarray, positions: np.ndarray, piece: np.ndarray, lost: np.ndarray,
+                          before: int, after: int) -> tuple[int, int] | None:
+    """The earlier part whose coordinates the track lands back in after a jump, and that part's
+    last frame before it, if any: a run of frames registered to a ghost copy of the map can end
+    where the map takes over again, and the walk then goes on in the coordinates it left, which
+    need no joining. The latest part first."""
+    here = piece[before]
+    for part in sorted(set(piece[:before].tolist()) - {here}, key=lambda p: -np.flatnonzero(piece[:before] == p)[-1]):
+        walked = (piece == part) & ~lost
+        seen = np.flatnonzero(walked[:before])
+        if len(seen) and times[after] - times[seen[-1]] <= RETURN_WITHIN_S \
+                and _comes_back(times, positions, int(seen[-1]), after, walked):
+            return part, int(seen[-1])
+    return None
 
 
 def _runs(steps: np.ndarray, times: np.ndarray) -> list[tuple[int, int]]:
