@@ -9,11 +9,15 @@ VENV := $(CACHE)/venv-$(REQ_HASH)
 NODE_DIR := $(CACHE)/node
 GLTF_VALIDATOR := gltf-validator@2.0.0-dev.3.10
 PY := .venv/bin/python
-# The second test leg: Blender 5.2 LTS (the bpy module on Python 3.13). pyenv machines need
-# PYENV_VERSION to find python3.13 (set for that command only); elsewhere it is ignored.
-PYTHON_BLENDER_52 ?= PYENV_VERSION=$${PYENV_VERSION:-3.13.0} python3.13
-REQ_52_HASH := $(shell cat requirements-blender-5.2.txt | sha256sum | cut -c1-12)
-VENV_52 := $(CACHE)/venv-blender-5.2-$(REQ_52_HASH)
+# The other test legs: the Blender-facing tests in the bpy module of each Blender LTS named
+# in BLENDER_LEGS, each with requirements-blender-VERSION.txt and the Python that Blender
+# embeds: 3.11 for 4.2 and 4.5, 3.13 for 5.2. pyenv machines need PYENV_VERSION to find
+# python3.13 (set for that command only); elsewhere it is ignored.
+BLENDER_LEGS := 4.2 4.5 5.2
+PYTHON_BLENDER_4.2 ?= $(PYTHON)
+PYTHON_BLENDER_4.5 ?= $(PYTHON)
+PYTHON_BLENDER_5.2 ?= PYENV_VERSION=$${PYENV_VERSION:-3.13.0} python3.13
+blender_venv = $(CACHE)/venv-blender-$(1)-$(shell cat requirements-blender-$(1).txt | sha256sum | cut -c1-12)
 #: The tests that touch Blender: extension install, import, keys, exports, panels, jobs.
 BLENDER_TESTS := tests/test_blender_scene.py tests/test_blender_export_presets.py tests/test_extension_package.py \
                  tests/test_blender_take.py tests/test_blender_take_scene.py tests/test_blender_keypoints.py tests/test_jobs.py \
@@ -28,7 +32,7 @@ PYTEST_WORKERS := -n $(TEST_WORKERS) --dist loadfile
 BPY_LIBS := libGL.so.1:libgl1 libX11.so.6:libx11-6 libXi.so.6:libxi6 libXrender.so.1:libxrender1 \
             libSM.so.6:libsm6 libXext.so.6:libxext6 libXfixes.so.3:libxfixes3 libxkbcommon.so.0:libxkbcommon0
 
-.PHONY: setup setup-blender-5.2 demo test test-blender-5.2 bench lint extension clean
+.PHONY: setup demo test test-blenders bench lint extension clean $(BLENDER_LEGS:%=setup-blender-%) $(BLENDER_LEGS:%=test-blender-%)
 
 setup: .venv/.ready $(NODE_DIR)/.ready
 
@@ -58,13 +62,13 @@ $(NODE_DIR)/.ready:
 
 # The environment is keyed by its requirements' hash, so a fresh clone (whose files are all
 # new) reuses it; only a missing .complete rebuilds it.
-setup-blender-5.2:
-	@$(PYTHON_BLENDER_52) --version >/dev/null 2>&1 || { echo "setup-blender-5.2: python3.13 is needed (Blender 5.1+ embed Python 3.13)"; exit 1; }
-	@if [ ! -f $(VENV_52)/.complete ]; then \
-	  echo "setup-blender-5.2: creating $(VENV_52) (first run only; several minutes)"; \
-	  rm -rf $(VENV_52) && $(PYTHON_BLENDER_52) -m venv $(VENV_52) && \
-	  $(VENV_52)/bin/pip install -q --disable-pip-version-check -r requirements-blender-5.2.txt && \
-	  touch $(VENV_52)/.complete; fi
+$(BLENDER_LEGS:%=setup-blender-%): setup-blender-%: requirements-blender-%.txt
+	@$(PYTHON_BLENDER_$*) --version >/dev/null 2>&1 || { echo "setup-blender-$*: $(PYTHON_BLENDER_$*) is needed (the Python Blender $* embeds)"; exit 1; }
+	@if [ ! -f $(call blender_venv,$*)/.complete ]; then \
+	  echo "setup-blender-$*: creating $(call blender_venv,$*) (first run only; several minutes)"; \
+	  rm -rf $(call blender_venv,$*) && $(PYTHON_BLENDER_$*) -m venv $(call blender_venv,$*) && \
+	  $(call blender_venv,$*)/bin/pip install -q --disable-pip-version-check -r requirements-blender-$*.txt && \
+	  touch $(call blender_venv,$*)/.complete; fi
 
 demo: setup
 	$(PY) -m mee_addon demo --out out
@@ -72,10 +76,12 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q $(PYTEST_WORKERS)
 
-# The Blender-facing tests again in Blender 5.2 LTS; the capture stages that need torch run in
-# the project's own environment, as a user's Engine Python.
-test-blender-5.2: setup setup-blender-5.2
-	MEE_TEST_ENGINE_PYTHON=$(CURDIR)/$(PY) $(VENV_52)/bin/python -m pytest -q -p no:cacheprovider $(PYTEST_WORKERS) $(BLENDER_TESTS)
+# The Blender-facing tests again in each leg's Blender; the capture stages that need torch run
+# in the project's own environment, as a user's Engine Python.
+$(BLENDER_LEGS:%=test-blender-%): test-blender-%: setup setup-blender-%
+	MEE_TEST_ENGINE_PYTHON=$(CURDIR)/$(PY) $(call blender_venv,$*)/bin/python -m pytest -q -p no:cacheprovider $(PYTEST_WORKERS) $(BLENDER_TESTS)
+
+test-blenders: $(BLENDER_LEGS:%=test-blender-%)
 
 bench: setup
 	$(PY) -m mee_addon bench --json

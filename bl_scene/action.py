@@ -16,12 +16,12 @@ from .armature import bone_rest_quats, engine_to_bone_quats
 
 
 def _fcurves_slotted(obj, action):
-    """Blender 5.0 and later: the action creates layer, strip and slot itself."""
+    """Blender 5.0 and later: the action creates layer, strip, slot and group itself."""
     return lambda path, index, group: action.fcurve_ensure_for_datablock(obj, path, index=index, group_name=group)
 
 
 def _fcurves_layered(obj, action):
-    """Blender 4.4: layered actions, built by hand down to the channel bag."""
+    """Blender 4.4 and 4.5: layered actions, built by hand down to the channel bag."""
     slot = action.slots.new(id_type="OBJECT", name=obj.name)
     obj.animation_data.action_slot = slot
     strip = action.layers.new("Layer").strips.new(type="KEYFRAME")
@@ -43,13 +43,22 @@ def _fcurves_legacy(obj, action):
 ACTION_APIS = {"slotted": _fcurves_slotted, "layered": _fcurves_layered, "legacy": _fcurves_legacy}
 
 
+def _ensures_grouped_fcurves() -> bool:
+    """Whether ``Action.fcurve_ensure_for_datablock`` takes a group: 5.0's does; 4.5's, which
+    has the function, does not, and takes the layered path instead."""
+    ensure = bpy.types.Action.bl_rna.functions.get("fcurve_ensure_for_datablock")
+    return ensure is not None and "group_name" in ensure.parameters.keys()
+
+
 def available_action_apis() -> list[str]:
     """The action APIs this Blender has, newest first."""
     rna = bpy.types.Action.bl_rna
     has = {
-        "slotted": "fcurve_ensure_for_datablock" in rna.functions,
+        "slotted": _ensures_grouped_fcurves(),
         "layered": "layers" in rna.properties and "slots" in rna.properties,
-        "legacy": "fcurves" in rna.properties,
+        # 4.4 and 4.5 keep ``Action.fcurves`` for old scripts, but curves made through it leave
+        # the object without a slot, so nothing moves: legacy is 4.2's and 4.3's only.
+        "legacy": "fcurves" in rna.properties and "layers" not in rna.properties,
     }
     return [api for api in ACTION_APIS if has[api]]
 
@@ -69,7 +78,7 @@ def set_keys(fcurve: bpy.types.FCurve, frames: np.ndarray, values: np.ndarray) -
 def curve_for(obj: bpy.types.Object, path: str, index: int, group: str) -> bpy.types.FCurve:
     """The F-curve animating ``path[index]`` of ``obj`` in its action, made if it has none."""
     action = obj.animation_data.action
-    if hasattr(action, "fcurve_ensure_for_datablock"):
+    if _ensures_grouped_fcurves():
         return action.fcurve_ensure_for_datablock(obj, path, index=index, group_name=group)
     if hasattr(action, "layers") and action.layers:
         bag = action.layers[0].strips[0].channelbag(obj.animation_data.action_slot, ensure=True)

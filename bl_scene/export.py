@@ -41,16 +41,34 @@ def _run_exporter(fmt: str, path: Path, armature: bpy.types.Object, preset: Expo
             bake_anim_use_all_actions=False, bake_anim_simplify_factor=0.0, **options,
         )
     elif fmt == "glb":
+        # What the rig shows, not every action the file holds: Blender 4.2's exporter also merges
+        # every other armature action into the active one when the scene has one armature,
+        # unless told not to (an in-place export carried the original rig's travel).
         bpy.ops.export_scene.gltf(
             filepath=str(path), export_format="GLB", use_selection=True, export_animations=True,
-            export_animation_mode="ACTIVE_ACTIONS",  # what the rig shows, not every action the file holds
+            export_animation_mode="ACTIVE_ACTIONS", export_anim_single_armature=False,
             export_force_sampling=True, export_optimize_animation_size=False, **(preset.gltf() if preset else {}),
         )
     elif fmt == "usd":
         bpy.ops.wm.usd_export(filepath=str(path), selected_objects_only=True, export_animation=True,
-                              **(preset.usd() if preset else {}))
+                              **(_usd_options(preset) if preset else {}))
     else:
         write_bvh(path, armature_motion(armature))
+
+
+def usd_converts_units() -> bool:
+    """Whether this Blender's USD exporter can write another unit than metres (4.2's cannot)."""
+    return "convert_scene_units" in bpy.ops.wm.usd_export.get_rna_type().properties.keys()
+
+
+def _usd_options(preset: ExportPreset) -> dict:
+    """The preset's USD settings, less the unit conversion where the exporter has none (it
+    then writes metres, which is all such a preset may ask for: ``export_performer`` refuses
+    the others first)."""
+    options = preset.usd()
+    if not usd_converts_units():
+        del options["convert_scene_units"]
+    return options
 
 
 def export_performer(armature: bpy.types.Object, path: str | os.PathLike, fmt: str | None = None,
@@ -71,6 +89,11 @@ def export_performer(armature: bpy.types.Object, path: str | os.PathLike, fmt: s
         raise OutputError(f"cannot export '{target.name}': no root motion '{travel}'; choose {', '.join(ROOT_MOTION)}")
     if target.suffix.lower() != FORMATS[fmt]:
         target = target.with_suffix(FORMATS[fmt])
+    if fmt == "usd" and chosen and chosen.centimetres and not usd_converts_units():
+        raise OutputError(f"cannot export '{target.name}' with the {chosen.label} preset: this Blender's USD exporter "
+                          f"writes metres only (Blender {bpy.app.version_string}; unit conversion came with later "
+                          f"versions), and {chosen.label} expects centimetres. Export FBX with the preset, which "
+                          "declares its unit, or USD in metres (the Unity preset, or none)")
     if travel == "pelvis":
         _write(fmt, target, armature, list(armature.children), chosen)
     else:

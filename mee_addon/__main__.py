@@ -1,7 +1,6 @@
 """``python -m mee_addon``: the engine's command line."""
 
-import sys
-
 from .cli import main
+from .process_exit import exit_process
 
-sys.exit(main())
+exit_process(main())

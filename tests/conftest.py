@@ -18,8 +18,8 @@ BANDAI_CLIPS = [DEMO_BVH, *sorted(BANDAI_DIR.glob("*.bvh"))]
 @pytest.fixture(scope="session")
 def engine_python() -> str:
     """The Python that runs the capture stages for an extension under test: this one, or in
-    the Blender 5.2 leg (whose Python 3.13 has no torch) the project's own environment, as a
-    user's *Engine Python* would be."""
+    the other Blender legs (4.2, 4.5, 5.2: their environments have no torch) the project's own
+    environment, as a user's *Engine Python* would be."""
     import os
     import sys
 
@@ -50,7 +50,7 @@ def torch_wheels() -> Path:
 @pytest.fixture()
 def operators_engine(engine_python, monkeypatch):
     """Operators that run stages in background Blender run them in the Engine Python where
-    this Python lacks the stages' packages (the 5.2 leg), as they would for a user."""
+    this Python lacks the stages' packages (the other Blender legs), as they would for a user."""
     import sys
 
     if engine_python != sys.executable:

@@ -6,6 +6,7 @@ import pytest
 from conftest import DEMO_BVH
 
 from mee_addon.bvh import read_bvh
+from mee_addon.errors import OutputError
 from mee_addon.export_presets import PRESETS
 from mee_addon.retarget import retarget
 
@@ -90,7 +91,13 @@ def test_usd_presets_set_the_stage_axis_and_unit(blender, performer, motion, tmp
     from pxr import Usd, UsdGeom, UsdSkel
 
     preset = PRESETS[name]
-    path = blender("export").export_performer(performer, tmp_path / "walk.usd", preset=name)
+    export = blender("export")
+    if preset.centimetres and not export.usd_converts_units():  # Blender 4.2: metres only, said before writing
+        with pytest.raises(OutputError, match=f"{preset.label} preset: this Blender's USD exporter writes metres only"):
+            export.export_performer(performer, tmp_path / "walk.usd", preset=name)
+        assert not (tmp_path / "walk.usd").exists()
+        return
+    path = export.export_performer(performer, tmp_path / "walk.usd", preset=name)
     stage = Usd.Stage.Open(str(path))
     metres_per_unit = 0.01 if preset.centimetres else 1.0
     assert UsdGeom.GetStageUpAxis(stage) == preset.up and UsdGeom.GetStageMetersPerUnit(stage) == metres_per_unit
@@ -130,10 +137,10 @@ def test_the_export_operator_applies_the_preset_and_the_root_motion(extension, p
     assert done == {"FINISHED"}
     settings, models = _fbx_header(target)
     assert settings["UpAxis"] == [FBX_UP_AXIS["Z"]] and "root" not in models  # the preset's axes, the travel overridden
-    done = bpy.ops.mee.export_performer(filepath=str(tmp_path / "walk.usd"), file_format="usd", preset="maya")
+    done = bpy.ops.mee.export_performer(filepath=str(tmp_path / "walk.usd"), file_format="usd", preset="unity")
     from pxr import Usd, UsdGeom
 
-    assert done == {"FINISHED"} and UsdGeom.GetStageMetersPerUnit(Usd.Stage.Open(str(tmp_path / "walk.usd"))) == 0.01
+    assert done == {"FINISHED"} and UsdGeom.GetStageUpAxis(Usd.Stage.Open(str(tmp_path / "walk.usd"))) == "Y"  # Blender's is Z
 
 
 def test_cli_export_takes_a_preset(tmp_path):

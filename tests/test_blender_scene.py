@@ -56,7 +56,7 @@ def _action_apis():
 
 def test_this_blender_has_the_action_api_we_expect():
     version = bpy.app.version[:2]
-    expected = ["slotted", "layered"] if version >= (5, 0) else ["layered", "legacy"] if version >= (4, 4) else ["legacy"]
+    expected = ["slotted", "layered"] if version >= (5, 0) else ["layered"] if version >= (4, 4) else ["legacy"]
     assert _action_apis() == expected
 
 

@@ -126,8 +126,8 @@ def test_the_linux_zip_runs_the_capture_stages_on_its_own_wheels_and_installs_py
     """A Blender with numpy only: the zip's wheels give import, camera tracking and calibration,
     in Blender and in its background jobs, with no Engine Python; estimation asks for PyTorch,
     and after *Install PyTorch (CPU)* (from a folder of wheels, into the extension's own user
-    folder) it runs. PyTorch's CPU build lies on this machine's disk for Python 3.11 only, so
-    the Blender 5.2 leg (Python 3.13) checks everything up to the request."""
+    folder) it runs. The other Blender legs, whose Engine Python is the project's environment,
+    check everything up to the request."""
     user, take = tmp_path / "blender_user", tmp_path / "take"
     shutil.copytree(short_take["dir"], take)
     names = set(zipfile.ZipFile(linux_zip).namelist())

@@ -16,6 +16,7 @@ import bpy
 
 import addon_utils  # importing bpy first is what puts addon_utils on the path
 from operator_calls import attempt  # beside this script
+from session_end import end_session  # beside this script, on the path as its directory
 
 zip_path, take = sys.argv[1:3]
 torch_wheels = sys.argv[3] if len(sys.argv) > 3 else None
@@ -50,4 +51,4 @@ if torch_wheels:
     report["torch_installed"] = sys.modules[f"{MODULE}.operators.install_torch"].installed_text()
     report["estimate_after_install"] = attempt(bpy.ops.mee.run_stage, stage="estimate")
 report["outputs"] = sorted(os.listdir(take))
-print("REPORT " + json.dumps(report))
+end_session(report)

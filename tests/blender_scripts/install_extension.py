@@ -13,6 +13,7 @@ import sys
 import bpy
 
 import addon_utils  # importing bpy first is what puts addon_utils on the path
+from session_end import end_session  # beside this script, on the path as its directory
 
 zip_path, bvh_path, out_dir = sys.argv[1:4]
 MODULE = "bl_ext.user_default.mee_mocap"
@@ -55,4 +56,4 @@ report["after_reenable"] = registered()
 bpy.ops.preferences.addon_disable(module=MODULE)
 report["after_second_disable"] = registered()
 report["cli_handle_cleared"] = sys.modules[MODULE]._cli_handle is None
-print("REPORT " + json.dumps(report))
+end_session(report)

@@ -7,13 +7,13 @@ argv: the extension zip, a BVH, an output folder, a take folder, a Python that h
 
 import contextlib
 import io
-import json
 import sys
 
 import bpy
 
 import addon_utils  # importing bpy first is what puts addon_utils on the path
 from operator_calls import attempt  # beside this script
+from session_end import end_session  # beside this script, on the path as its directory
 
 zip_path, bvh_path, out_dir, take, engine = sys.argv[1:6]
 MODULE = "bl_ext.user_default.mee_mocap"
@@ -48,4 +48,4 @@ report["clip_loaded"] = bpy.context.scene.active_clip is not None
 bpy.ops.mee.check_engine()
 report["engine_python_check"] = check.check_lines()
 report["engine_command"] = jobs.engine_command()[0]
-print("REPORT " + json.dumps(report))
+end_session(report)
