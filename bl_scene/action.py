@@ -27,12 +27,14 @@ def _fcurves_layered(obj, action):
     strip = action.layers.new("Layer").strips.new(type="KEYFRAME")
     bag = strip.channelbag(slot, ensure=True)
 
-    def new(path, index, group):
-        fcurve = bag.fcurves.new(path, index=index)
-        fcurve.group = bag.groups.get(group) or bag.groups.new(group)
-        return fcurve
+    return lambda path, index, group: _grouped(bag, bag.fcurves.new(path, index=index), group)
 
-    return new
+
+def _grouped(bag, fcurve: bpy.types.FCurve, group: str) -> bpy.types.FCurve:
+    """``fcurve`` in the channel bag's group ``group``, made if new: the Dope Sheet lists each
+    bone's curves under it, as the other APIs' curves are."""
+    fcurve.group = bag.groups.get(group) or bag.groups.new(group)
+    return fcurve
 
 
 def _fcurves_legacy(obj, action):
@@ -82,7 +84,7 @@ def curve_for(obj: bpy.types.Object, path: str, index: int, group: str) -> bpy.t
         return action.fcurve_ensure_for_datablock(obj, path, index=index, group_name=group)
     if hasattr(action, "layers") and action.layers:
         bag = action.layers[0].strips[0].channelbag(obj.animation_data.action_slot, ensure=True)
-        fcurves, new = bag.fcurves, lambda: bag.fcurves.new(path, index=index)
+        fcurves, new = bag.fcurves, lambda: _grouped(bag, bag.fcurves.new(path, index=index), group)
     else:
         fcurves, new = action.fcurves, lambda: action.fcurves.new(path, index=index, action_group=group)
     return fcurves.find(path, index=index) or new()

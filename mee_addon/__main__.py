@@ -1,6 +1,6 @@
 """``python -m mee_addon``: the engine's command line."""
 
 from .cli import main
-from .process_exit import exit_process
+from .process_exit import run_and_exit
 
-exit_process(main())
+run_and_exit(main)

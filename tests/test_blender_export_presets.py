@@ -130,17 +130,21 @@ def test_bvh_export_is_what_blender_shows_edits_included(blender, performer, mot
     assert np.linalg.norm(written[1, wrist] - motion.joint_positions()[39, wrist]) > 0.05  # the edit is in the file
 
 
-def test_the_export_operator_applies_the_preset_and_the_root_motion(extension, performer, tmp_path):
+def test_the_export_operator_applies_the_preset_and_the_root_motion(extension, blender, performer, tmp_path):
     bpy.context.view_layer.objects.active = performer
     target = tmp_path / "walk.fbx"
     done = bpy.ops.mee.export_performer(filepath=str(target), file_format="fbx", preset="unreal", root_motion="pelvis")
     assert done == {"FINISHED"}
     settings, models = _fbx_header(target)
     assert settings["UpAxis"] == [FBX_UP_AXIS["Z"]] and "root" not in models  # the preset's axes, the travel overridden
-    done = bpy.ops.mee.export_performer(filepath=str(tmp_path / "walk.usd"), file_format="usd", preset="unity")
+    centimetres = blender("export").usd_converts_units()  # Blender 4.2 writes USD in metres only
+    preset = "maya" if centimetres else "unity"
+    done = bpy.ops.mee.export_performer(filepath=str(tmp_path / "walk.usd"), file_format="usd", preset=preset)
     from pxr import Usd, UsdGeom
 
-    assert done == {"FINISHED"} and UsdGeom.GetStageUpAxis(Usd.Stage.Open(str(tmp_path / "walk.usd"))) == "Y"  # Blender's is Z
+    stage = Usd.Stage.Open(str(tmp_path / "walk.usd"))
+    assert done == {"FINISHED"} and UsdGeom.GetStageUpAxis(stage) == "Y"  # Blender's own is Z
+    assert UsdGeom.GetStageMetersPerUnit(stage) == (0.01 if centimetres else 1.0)
 
 
 def test_cli_export_takes_a_preset(tmp_path):

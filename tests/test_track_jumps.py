@@ -94,8 +94,21 @@ def test_a_second_jump_that_lands_back_on_the_map_drops_the_excursion_and_goes_o
     np.testing.assert_array_equal(cut.p_wc[home.stop:], p_true[home.stop:])
     joined, bridges = join_models(cut, 0, camera_gyro(FRAMES / FPS), METRES_PER_UNIT)
     assert [b.model for b in bridges] == [1]  # only COLMAP's own other model is left to join
-    finding = checks.track_jumps([j.to_json() for j in jumps])[1]
-    assert "came back where the walk was before an earlier jump, so the frames between were dropped" in finding.message
+    away, back = checks.track_jumps([j.to_json() for j in jumps])
+    assert f"came back where the walk was at {(JUMP.start - 1) / FPS:.2f} s, before an earlier jump" in back.message
+    assert "the frames after it were dropped with it (the track came back from them)" in away.message
+
+
+def test_a_return_past_the_board_is_not_taken_the_board_keeps_its_part():
+    track, p_true = jumped_walk(ghost=True)
+    home = slice(255, 263)
+    p_wc = track.p_wc.copy()
+    p_wc[home] += np.random.default_rng(6).normal(0.0, 3.0, size=(home.stop - home.start, 3)) / METRES_PER_UNIT
+    p_wc[home.stop:] = p_true[home.stop:]
+    board = (np.arange(FRAMES) >= 225) & (np.arange(FRAMES) < 250)  # the placements seen during the "excursion"
+    cut, jumps = split_at_jumps(dataclasses.replace(track, p_wc=p_wc), 0, METRES_PER_UNIT, board)
+    assert [j.outcome for j in jumps] == ["kept", "kept"]
+    assert cut.tracked[board].all() and (cut.segment[board] == 0).all()
 
 
 def test_without_a_gyro_the_part_across_a_jump_is_kept_as_tracked_and_the_finding_says_so():
@@ -133,6 +146,7 @@ def test_a_frame_alone_past_a_jump_at_the_end_is_dropped_with_it():
 
 @pytest.mark.parametrize("outcome", ["interpolated", "returned", "joined", "dropped"])
 def test_each_outcome_is_worded(outcome):
-    jump = {"from_s": 6.6, "to_s": 7.3, "fastest_ms": 135.5, "outcome": outcome, "moved_side": "after"}
+    jump = {"from_s": 6.6, "to_s": 7.3, "fastest_ms": 135.5, "outcome": outcome, "moved_side": "after",
+            "reason": "too few to join back", "back_to_s": 5.1}
     finding, = checks.track_jumps([jump])
     assert finding.code == "camera_track_jumped" and "136 m/s" in finding.message and "between 6.60 and 7.30 s" in finding.message

@@ -159,14 +159,14 @@ def track_jumps(jumps: list[dict]) -> list[Finding]:
     said = {
         "interpolated": lambda j: "the track came back where the walk would be, so only the frames between were dropped "
                                   "(the head interpolated across them)",
-        "returned": lambda j: "the track came back where the walk was before an earlier jump, so the frames between were "
-                              "dropped (the head interpolated across them)",
+        "returned": lambda j: (f"the track came back where the walk was at {j['back_to_s']:.2f} s, before an earlier jump, so "
+                               "the frames between were dropped (the head interpolated across them)"),
         "joined": lambda j: (f"the track {j['moved_side']} it went on elsewhere and was joined back by the camera's gyro and "
                              "the walk's speed: check the head's path there in the viewport"),
         "kept": lambda j: (f"the track {j['moved_side']} it went on elsewhere and could not be joined back ({j['reason']}), so "
                            "it was kept as tracked: the head may be off by metres there. Run SLAM again, or check the path "
                            "in the viewport"),
-        "dropped": lambda j: f"the frames {j['moved_side']} it were dropped with it, too few to join or followed by a return",
+        "dropped": lambda j: f"the frames {j['moved_side']} it were dropped with it ({j['reason']})",
     }
     return [Finding("camera_track_jumped", "warning",
                     f"camera tracking jumped further than a head moves ({j['fastest_ms']:.0f} m/s) between {j['from_s']:.2f} "

@@ -60,7 +60,9 @@ class Jump:
     #: The model the part across the jump from the board was given (None when it came back or was dropped).
     moved_model: int | None = None
     moved_side: str = ""  # "before" or "after": which side of the jump that part is on
-    reason: str | None = None  # why it could not be joined
+    reason: str | None = None  # why it could not be joined, or why its part was dropped
+    #: "returned": the time of the last frame before the earlier jump, where the walk resumed.
+    back_to_s: float | None = None
     bridge: dict | None = None  # ``model_bridge.Bridge.to_json`` of the join tried
 
     def to_json(self) -> dict:
@@ -70,6 +72,8 @@ class Jump:
             out["moved_side"] = self.moved_side
         if self.reason is not None:
             out["reason"] = self.reason
+        if self.back_to_s is not None:
+            out["back_to_s"] = round(self.back_to_s, 3)
         if self.bridge is not None:
             out["bridge"] = self.bridge
         return out
@@ -91,21 +95,26 @@ def split_at_jumps(track: CameraTrack, model: int, metres_per_unit: float, keep:
         return track, []
     lost = np.zeros(len(frames), dtype=bool)
     piece = np.zeros(len(frames), dtype=int)  # which coordinates (a part between unrejoined jumps) each frame is in
-    jumps, after_of = [], []
+    on_board = keep[frames]
+    jumps, after_of, excursions = [], [], set()
     for first_step, last_step in runs:
         before, after = first_step, last_step + 1
         lost[before + 1:after] = True
-        outcome = "interpolated" if _comes_back(times, positions, before, after) else "kept"
-        if outcome == "kept":
+        jump = Jump(float(times[before]), float(times[after]), float(speeds[first_step:after].max()), "interpolated")
+        if not _comes_back(times, positions, before, after):
             home = _earlier_part_resumed(times, positions, piece, lost, before, after)
+            if home is not None and (on_board[home[1] + 1:after] & ~lost[home[1] + 1:after]).any():
+                home = None  # the board was seen out there: that is where the alignment stands
             if home is None:
                 piece[after:] = piece.max() + 1
+                jump = dataclasses.replace(jump, outcome="kept")
             else:  # the excursion in between is dropped: the head is interpolated across it
                 part, left = home
+                excursions |= set(piece[left + 1:after].tolist()) - {part}
                 lost[left + 1:after] = True
                 piece[after:] = part
-                outcome = "returned"
-        jumps.append(Jump(float(times[before]), float(times[after]), float(speeds[first_step:after].max()), outcome))
+                jump = dataclasses.replace(jump, outcome="returned", back_to_s=float(times[left]))
+        jumps.append(jump)
         after_of.append(after)
     anchored = int(np.bincount(piece[keep[frames] & ~lost], minlength=piece.max() + 1).argmax()) if (keep[frames] & ~lost).any() else 0
     others = [p for p in range(piece.max() + 1) if p != anchored]
@@ -119,7 +128,8 @@ def split_at_jumps(track: CameraTrack, model: int, metres_per_unit: float, keep:
     status, segment = track.status.copy(), track.segment.copy()
     status[frames[lost]], segment[frames[lost]] = 0, -1
     segment[frames[~lost]] = [number[p] for p in piece[~lost]]
-    jumps = [jump if jump.outcome != "kept" else _moved(jump, piece[after - 1], piece[after], anchored, number, dropped)
+    jumps = [jump if jump.outcome != "kept" else _moved(jump, piece[after - 1], piece[after], anchored, number, dropped,
+                                                        excursions)
              for jump, after in zip(jumps, after_of, strict=True)]
     return dataclasses.replace(track, status=status, segment=segment), jumps
 
@@ -147,13 +157,15 @@ def made_by_jumps(jumps: list[Jump]) -> set[int]:
     return {jump.moved_model for jump in jumps if jump.moved_model is not None}
 
 
-def _moved(jump: Jump, piece_before: int, piece_after: int, anchored: int, number: dict[int, int], dropped: set[int]) -> Jump:
+def _moved(jump: Jump, piece_before: int, piece_after: int, anchored: int, number: dict[int, int], dropped: set[int],
+           excursions: set[int]) -> Jump:
     """The jump with the part across it from the board named: after it unless the board is after
-    it; a part too short to join is dropped."""
+    it; a part too short to join, or one the track came back from, is dropped."""
     side = "before" if piece_after == anchored else "after"
     moved = piece_before if side == "before" else piece_after
     if moved in dropped:
-        return dataclasses.replace(jump, moved_side=side, outcome="dropped")
+        reason = "the track came back from them" if moved in excursions else "too few to join back"
+        return dataclasses.replace(jump, moved_side=side, outcome="dropped", reason=reason)
     return dataclasses.replace(jump, moved_model=number[moved], moved_side=side)
 
 
