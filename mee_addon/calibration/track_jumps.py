@@ -116,7 +116,8 @@ def split_at_jumps(track: CameraTrack, model: int, metres_per_unit: float, keep:
                 jump = dataclasses.replace(jump, outcome="returned", back_to_s=float(times[left]))
         jumps.append(jump)
         after_of.append(after)
-    anchored = int(np.bincount(piece[keep[frames] & ~lost], minlength=piece.max() + 1).argmax()) if (keep[frames] & ~lost).any() else 0
+    seen_board = on_board & ~lost
+    anchored = int(np.bincount(piece[seen_board], minlength=piece.max() + 1).argmax()) if seen_board.any() else 0
     others = [p for p in range(piece.max() + 1) if p != anchored]
     number = {anchored: model, **{p: int(track.segment.max()) + 1 + k for k, p in enumerate(others)}}
     dropped = set()
