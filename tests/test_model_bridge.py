@@ -8,7 +8,8 @@ from scipy.spatial.transform import Rotation
 
 from mee_addon.calibration.camera_alignment import CameraTrack, track_at
 from mee_addon.calibration.lost_ends import MAX_CARRY_S, carry_lost_end
-from mee_addon.calibration.model_bridge import MAX_GAP_S, gyro_rotation, join_models
+from mee_addon.calibration.model_bridge import MAX_GAP_S, join_models
+from mee_addon.camera_gyro import gyro_rotation
 from mee_addon.capture.video import TelemetryStream
 from mee_addon.rotations import matrix_angle
 

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation, Slerp
 
+from mee_addon.capture.video import TelemetryStream
 from mee_addon.lens_profiles import HERO9_WIDE
 from mee_addon.tracking.accuracy import trajectory_errors
 from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
@@ -61,7 +63,7 @@ def test_frames_the_map_left_out_are_followed_to_where_the_camera_was(mapped, wh
     lost_before = build_trajectory(reg, FPS).status == LOST
     assert lost_before.sum() >= WITHHELD_S * FPS * 0.5  # the withheld keyframes' frames are lost
     held = ~lost_before & reg.solved
-    extended = extend_past_map(video, (640, 360), reg, short, cameras, ONE_SEGMENT, FPS)
+    extended, _ = extend_past_map(video, (640, 360), reg, short, cameras, ONE_SEGMENT, FPS)
     traj = build_trajectory(reg, FPS)
     assert not (traj.status == LOST).any() and set(traj.segment.tolist()) == {0}
     assert sum(last - first + 1 for first, last in extended) == lost_before.sum()  # only lost frames are posed
@@ -79,10 +81,50 @@ def test_following_is_the_same_every_run(mapped):
     runs = []
     for _ in range(2):
         reg = register_frames(video, (640, 360), keys, short, cameras, threads=2)
-        runs.append((extend_past_map(video, (640, 360), reg, short, cameras, ONE_SEGMENT, FPS), reg))
+        runs.append((extend_past_map(video, (640, 360), reg, short, cameras, ONE_SEGMENT, FPS)[0], reg))
     (spans_a, a), (spans_b, b) = runs
     assert spans_a == spans_b and spans_a
     assert np.array_equal(a.R_cw, b.R_cw) and np.array_equal(a.t_cw, b.t_cw) and np.array_equal(a.inliers, b.inliers)
+
+
+def _gyro(R_wc: np.ndarray, swap_axes: bool = False) -> TelemetryStream:
+    """What the camera's gyro reads along the walk (200 Hz, camera axes, a GoPro's bias of about
+    0.5°/s and its noise); with ``swap_axes``, read with x and y exchanged, as a stream of
+    another camera's axes would be."""
+    rng = np.random.default_rng(5)
+    times = np.arange(0.0, SECONDS, 1 / 200)
+    turning = Slerp(np.arange(len(R_wc)) / FPS, Rotation.from_matrix(R_wc))(np.clip(times, 0, (len(R_wc) - 1) / FPS))
+    rates = (turning[:-1].inv() * turning[1:]).as_rotvec() * 200 + np.radians([0.4, -0.5, 0.3])
+    rates += rng.normal(0.0, 0.01, rates.shape)
+    if swap_axes:
+        rates = rates[:, [1, 0, 2]]
+    return TelemetryStream("GYRO", 0.5 * (times[1:] + times[:-1]), rates, "rad/s", None, "ZXY", "camera")
+
+
+def test_the_camera_gyro_turns_the_followed_frames(mapped):
+    """The gyro, its lag and bias fitted against the mapped frames, says where each followed frame's
+    rotation should be; on this clean walk PnP stays within reach of it, so nothing moves
+    (``test_gyro_pose`` has the frames where it does)."""
+    video, truth, keys, views, cameras = mapped
+    short = _withheld(views, keys.frames, "end")
+    results = {}
+    for label, gyro in (("none", None), ("gyro", _gyro(truth.R_wc)), ("swapped", _gyro(truth.R_wc, swap_axes=True))):
+        reg = register_frames(video, (640, 360), keys, short, cameras, threads=2)
+        lost_before = build_trajectory(reg, FPS).status == LOST
+        extended, notes = extend_past_map(video, (640, 360), reg, short, cameras, ONE_SEGMENT, FPS, gyro)
+        traj = build_trajectory(reg, FPS)
+        ang, pos = trajectory_errors(traj.R_wc, traj.p_wc, truth.R_wc, truth.p_wc, ~lost_before & reg.solved)
+        results[label] = (notes, ang[lost_before], pos[lost_before], extended)
+    notes, ang, pos, extended = results["gyro"]
+    assert [n["gyro"] for n in notes] == [True] and notes[0]["gyro_disagreement_deg"] < 0.3
+    assert ang.max() < 0.3 and np.median(pos) < 3.0 and pos.max() < 6.0
+    assert sum(last - first + 1 for first, last in extended) == len(ang)  # every lost frame is posed
+    assert np.array_equal(pos, results["none"][2])
+    # A gyro whose axes are not the picture's is refused, and PnP follows the frames as without one.
+    notes, ang, pos, extended = results["swapped"]
+    assert [n["gyro"] for n in notes] == [False] and "apart in half a second" in notes[0]["reason"]
+    assert np.array_equal(ang, results["none"][1]) and np.array_equal(pos, results["none"][2])
+    assert results["none"][0][0]["reason"] == "the video has no camera gyro"
 
 
 def test_a_span_is_followed_no_further_than_max_seconds(mapped):

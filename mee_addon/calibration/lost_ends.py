@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..camera_gyro import gyro_bias, gyro_covers, gyro_rotation
 from ..capture.video import TelemetryStream
 from .camera_alignment import CameraTrack
-from .model_bridge import SPEED_WINDOW_S, gyro_bias, gyro_covers, gyro_rotation, mean_velocity
+from .model_bridge import SPEED_WINDOW_S, mean_velocity
 
 #: The longest stretch of lost frames at an end that is carried (seconds).
 MAX_CARRY_S = 1.5

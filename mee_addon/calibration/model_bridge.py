@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..camera_gyro import BIAS_WINDOW_S, gyro_bias, gyro_covers, gyro_rotation
 from ..capture.video import TelemetryStream
 from ..similarity import Similarity
 from .camera_alignment import CameraTrack
@@ -50,8 +51,6 @@ MIN_SPEED_MS = 0.3
 MAX_SPEED_MS = 6.0
 #: A walk's path over SPEED_WINDOW_S is this straight or more (distance over path length).
 MIN_STRAIGHTNESS = 0.6
-#: Seconds of aligned track against which the gyro's bias is measured.
-BIAS_WINDOW_S = 2.0
 #: Frames of the new model whose gyro-carried orientations fix its rotation.
 ROTATION_FRAMES = 10
 
@@ -76,34 +75,6 @@ class Bridge:
             return {**out, "joined": False, "reason": self.reason}
         return {**out, "joined": True, "speed_ms": round(self.speed_ms, 3), "turn_deg": round(self.turn_deg, 1),
                 "main_from_model": self.main_from_model.to_json()}
-
-
-def gyro_rotation(gyro: TelemetryStream, start_s: float, end_s: float, bias: np.ndarray | None = None) -> np.ndarray:
-    """The camera's rotation from ``start_s`` to ``end_s`` (camera axes, either order of the
-    times), the rates less ``bias``: ``R_wc(end) = R_wc(start) @ result``."""
-    lo, hi = sorted((start_s, end_s))
-    inside = (gyro.time_s > lo) & (gyro.time_s < hi)
-    times = np.concatenate([[lo], gyro.time_s[inside], [hi]])
-    rates = np.stack([np.interp(times, gyro.time_s, gyro.values[:, k]) for k in range(3)], axis=1)
-    rates = rates - (0.0 if bias is None else bias)
-    steps = 0.5 * (rates[1:] + rates[:-1]) * np.diff(times)[:, None]
-    turn = Rotation.identity()
-    for step in steps:
-        turn = turn * Rotation.from_rotvec(step)
-    matrix = turn.as_matrix()
-    return matrix if end_s >= start_s else matrix.T
-
-
-def gyro_bias(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, anchor_s: float) -> np.ndarray:
-    """The gyro's bias (rad/s, camera axes): its mean rate less the tracked rotations' rate
-    between consecutive frames within BIAS_WINDOW_S of ``anchor_s``; zero with under 10 pairs."""
-    pairs = np.flatnonzero((np.abs(times[:-1] - anchor_s) <= BIAS_WINDOW_S) & (np.abs(times[1:] - anchor_s) <= BIAS_WINDOW_S)
-                           & (np.diff(times) < 0.1))
-    if len(pairs) < 10:
-        return np.zeros(3)
-    tracked = Rotation.from_matrix(np.einsum("nji,njk->nik", R_wc[pairs], R_wc[pairs + 1])).as_rotvec()
-    measured = np.array([Rotation.from_matrix(gyro_rotation(gyro, times[n], times[n + 1])).as_rotvec() for n in pairs])
-    return (measured - tracked).sum(axis=0) / (times[pairs + 1] - times[pairs]).sum()
 
 
 def mean_velocity(times: np.ndarray, positions: np.ndarray, start_s: float, end_s: float) -> np.ndarray | None:
@@ -190,14 +161,6 @@ def _straightness(times: np.ndarray, positions: np.ndarray, start_s: float, end_
     path = np.concatenate([positions[samples], positions[inside[-1:]]])
     length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
     return float(np.linalg.norm(path[-1] - path[0]) / length) if length > 0 else 0.0
-
-
-def gyro_covers(gyro: TelemetryStream, start_s: float, end_s: float) -> bool:
-    """Whether the gyro has finite readings from ``start_s`` to ``end_s``, none missing for long."""
-    inside = (gyro.time_s >= start_s) & (gyro.time_s <= end_s)
-    times = np.concatenate([[start_s], gyro.time_s[inside], [end_s]])
-    return bool(np.isfinite(gyro.values[inside]).all() and np.diff(times).max(initial=0.0) < 0.1
-                and gyro.time_s[0] <= start_s + 0.05 and gyro.time_s[-1] >= end_s - 0.05)
 
 
 def _fastest_ms(times: np.ndarray, positions: np.ndarray) -> float:

@@ -56,9 +56,11 @@ def telemetry_at_frames(path: str | os.PathLike, frames: int, fps: float) -> Fra
             return None
         return at(stream, times)
 
-    def imu(key: str) -> TelemetryStream | None:
-        stream = streams.get(key)
-        return stream if stream is not None and stream.frame == "camera" and len(stream.time_s) >= 2 else None
-
     return FrameTelemetry(pick("CORI", 4, _quaternions_at), pick("IORI", 4, _quaternions_at), pick("GRAV", 3, _directions_at),
-                          imu("ACCL"), imu("GYRO"))
+                          camera_imu(streams, "ACCL"), camera_imu(streams, "GYRO"))
+
+
+def camera_imu(streams: dict[str, TelemetryStream], key: str) -> TelemetryStream | None:
+    """``streams``' ACCL or GYRO where its axes are known to be the camera's, else None."""
+    stream = streams.get(key)
+    return stream if stream is not None and stream.frame == "camera" and len(stream.time_s) >= 2 else None

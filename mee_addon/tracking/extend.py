@@ -12,7 +12,14 @@ Here the points are followed on, frame by frame, from the mapped keyframe before
 pose each frame by PnP, and corners found on the way are triangulated once two posed frames
 see them from directions ``MIN_PARALLAX_DEG`` apart, so the track goes on where the map has
 no points left. Drift grows with every frame, so a span is followed for at most
-``MAX_SECONDS`` and stops at the first frame PnP cannot place.
+``MAX_SECONDS`` and stops at the first frame that cannot be placed.
+
+PnP's rotation drifts most (5.4° in 1.5 s on a street walk turning into a wall). Where the
+video carries the camera's gyro and it turns with the picture beside the span (its lag and
+bias fitted against the mapped frames there, ``camera_gyro.fit_gyro``), the gyro carries the
+last mapped frame's rotation on, each followed frame's rotation is kept within
+``GYRO_REACH_DEG`` of it and its position solved for that rotation (``gyro_pose``); a frame
+with too few points for PnP then still gets a position from the gyro's rotation.
 """
 
 from __future__ import annotations
@@ -23,8 +30,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import pycolmap
+from scipy.spatial.transform import Rotation
 
-from ..capture.video import iter_frames
+from ..camera_gyro import BIAS_WINDOW_S, GyroFit, fit_gyro, gyro_covers
+from ..capture.video import TelemetryStream, iter_frames
+from .gyro_pose import solve_translation
 from .keyframes import corner_spacing, detect_corners, track
 from .register import MAX_ERROR_PX, MIN_INLIERS, KeyView, Registration, solve_pnp
 from .trajectory import LOST, Trajectory, build_trajectory, runs
@@ -43,6 +53,16 @@ MIN_PARALLAX_DEG = 4.0
 MAX_ROUND_TRIP_PX = 0.5
 #: Fewer live points than this and new corners are looked for.
 REFILL_BELOW = 200
+#: The gyro turns followed frames on only where, beside the span, it agrees with the mapped
+#: frames' rotations to this (median over half-second stretches, its bias removed). A picture
+#: stabilised in the camera turns less than the camera does, and a gyro read in the wrong axes
+#: disagrees by far more; there PnP poses the frames, as without a gyro.
+MAX_GYRO_DISAGREEMENT_DEG = 1.0
+#: How far (degrees) a followed frame's rotation may stray from the gyro's, carried on from the
+#: last mapped frame. PnP alone drifted 5.4° in 1.5 s on a street walk; the gyro over the same
+#: stretch drifts a few tenths, and replacing PnP's rotation outright cost the clean walk's
+#: frames 2 cm, so PnP keeps what it finds within this of the gyro.
+GYRO_REACH_DEG = 0.5
 
 
 @dataclass
@@ -123,14 +143,56 @@ def _followed(prev: np.ndarray, cur: np.ndarray, points: _Points) -> np.ndarray:
     return ok & ok_back & (np.linalg.norm((back - start).reshape(-1, 2), axis=1) < MAX_ROUND_TRIP_PX)
 
 
+@dataclass(frozen=True)
+class _GyroTurns:
+    """The camera's gyro carrying the rotation on from the last mapped frame, its lag and bias
+    fitted beside the span."""
+
+    gyro: TelemetryStream
+    fit: GyroFit
+
+    def turned(self, R_cw: np.ndarray, from_s: float, to_s: float) -> np.ndarray:
+        return self.fit.rotation(self.gyro, from_s, to_s).T @ R_cw
+
+
+def _within(R_cw: np.ndarray, expected: np.ndarray, reach_deg: float) -> np.ndarray:
+    """``R_cw`` brought to within ``reach_deg`` of ``expected`` along the shortest turn between them."""
+    turn = Rotation.from_matrix(R_cw @ expected.T).as_rotvec()
+    angle = np.degrees(np.linalg.norm(turn))
+    if angle <= reach_deg:
+        return R_cw
+    return Rotation.from_rotvec(turn * reach_deg / angle).as_matrix() @ expected
+
+
+def _pose(points: _Points, known: np.ndarray, camera: pycolmap.Camera, expected: np.ndarray | None,
+          seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(R_cw, t_cw, inliers among the known points) of one followed frame by PnP. Where the gyro
+    says what the rotation should be (``expected``), PnP's is kept within GYRO_REACH_DEG of it and
+    the position solved for that rotation; where PnP finds too few inliers, the gyro's rotation
+    and the position alone (three unknowns need fewer points). None where too few points fit."""
+    found = solve_pnp(points.xy[known] + 0.5, points.xyz[known], camera, MIN_INLIERS)
+    if found is not None:
+        R_cw, t_cw = found[0].rotation.matrix(), np.asarray(found[0].translation)
+        if expected is None or (R := _within(R_cw, expected, GYRO_REACH_DEG)) is R_cw:
+            return R_cw, t_cw, found[1]
+    elif expected is None:
+        return None
+    else:
+        R = expected
+    moved = solve_translation(points.xy[known] + 0.5, points.xyz[known], camera, R, seed)
+    return None if moved is None else (R, *moved)
+
+
 def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segment: int, reg: Registration,
-            lost: np.ndarray, camera: pycolmap.Camera) -> None:
+            lost: np.ndarray, camera: pycolmap.Camera, fps: float, turns: _GyroTurns | None) -> None:
     """Pose the ``lost`` frames of ``order`` (video indices from the mapped keyframe ``order[0]``
-    outwards) in ``reg``, as ``segment``, until PnP fails on one. Frames that are neither posed
-    nor lost (left to interpolation: between two strides of a 60 fps take's registration, or
-    a short gap) are posed to triangulate from, and left to the interpolation."""
+    outwards) in ``reg``, as ``segment``, until a frame cannot be posed. Frames that are neither
+    posed nor lost (left to interpolation: between two strides of a 60 fps take's registration, or
+    a short gap) are posed to triangulate from, and left to the interpolation. With ``turns``
+    each frame's rotation stays near the last mapped frame's turned on by the gyro (``_pose``)."""
     points = _Points(view.xy - 0.5, view.xyz.copy(), np.zeros((len(view.xy), 3)), np.zeros((len(view.xy), 3)))
     R_cw, t_cw = view.pose.rotation.matrix(), np.asarray(view.pose.translation)
+    mapped_R_cw, mapped_s = R_cw, order[0] / fps  # the last frame the map posed: the gyro carries on from it
     _refill(points, frames[order[0]], camera, R_cw, -R_cw.T @ t_cw)
     for prev, index in zip(order, order[1:], strict=False):
         points.keep(_followed(frames[prev], frames[index], points))
@@ -139,14 +201,15 @@ def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segm
             if reg.segment[index] != segment:
                 return  # the other side's track, in another model's coordinates
             R_cw, t_cw = reg.R_cw[index], reg.t_cw[index]
+            mapped_R_cw, mapped_s = R_cw, index / fps
         else:
-            found = solve_pnp(points.xy[known] + 0.5, points.xyz[known], camera, MIN_INLIERS)
+            expected = None if turns is None else turns.turned(mapped_R_cw, mapped_s, index / fps)
+            found = _pose(points, known, camera, expected, seed=index)
             if found is None:
                 if lost[index]:
                     return
                 continue  # a frame left to interpolation: no loss, and nothing to triangulate from
-            pose, inliers = found
-            R_cw, t_cw = pose.rotation.matrix(), np.asarray(pose.translation)
+            R_cw, t_cw, inliers = found
             if lost[index]:
                 reg.R_cw[index], reg.t_cw[index] = R_cw, t_cw
                 reg.segment[index], reg.solved[index], reg.inliers[index] = segment, True, int(inliers.sum())
@@ -213,11 +276,37 @@ def _plans(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory, 
     return sorted(plans, key=lambda plan: plan.needs_up_to)
 
 
+def _gyro_turns(gyro: TelemetryStream | None, reg: Registration, segment: int, plan: _Plan,
+                fps: float) -> tuple[_GyroTurns | None, dict]:
+    """The gyro for one plan, its bias measured against the segment's posed frames around the
+    anchor, or None where it cannot be trusted there; and what was decided, for the record."""
+    anchor_s = plan.order[0] / fps
+    note: dict = {"span": list(plan.span), "from": plan.order[0], "gyro": False}
+    if gyro is None:
+        return None, {**note, "reason": "the video has no camera gyro"}
+    if not gyro_covers(gyro, min(plan.order) / fps - BIAS_WINDOW_S, max(plan.order) / fps):
+        return None, {**note, "reason": "the camera gyro has no readings (or unreadable ones) here"}
+    posed = np.flatnonzero(reg.solved & (reg.segment == segment))
+    times, R_wc = posed / fps, np.transpose(reg.R_cw[posed], (0, 2, 1))
+    fit = fit_gyro(gyro, times, R_wc, anchor_s)
+    if fit is None:
+        return None, {**note, "reason": "too few posed frames beside the span to check the gyro against"}
+    off = fit.disagreement_deg
+    note = {**note, "gyro_disagreement_deg": round(off, 3), "gyro_lag_ms": round(1000 * fit.lag_s, 1),
+            "gyro_bias_deg_s": np.round(np.degrees(fit.bias), 3).tolist()}
+    if off > MAX_GYRO_DISAGREEMENT_DEG:
+        return None, {**note, "reason": f"the gyro and the mapped frames beside the span turn {off:.2f}° apart in half "
+                                        "a second (a picture stabilised in the camera, or a map already off there)"}
+    return _GyroTurns(gyro, fit), {**note, "gyro": True}
+
+
 def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Registration, views: dict[int, KeyView],
-                    cameras: list[pycolmap.Camera], segment_of: np.ndarray, fps: float) -> list[tuple[int, int]]:
+                    cameras: list[pycolmap.Camera], segment_of: np.ndarray, fps: float,
+                    gyro: TelemetryStream | None = None) -> tuple[list[tuple[int, int]], list[dict]]:
     """Pose, in ``reg`` (its segments already merged: ``segment_of`` maps each model to its
     segment), the frames of each lost span that the mapped keyframes on either side can be
-    followed into; the runs of frames posed so.
+    followed into; the runs of frames posed so, and per direction followed whether the camera's
+    ``gyro`` (camera axes, on the video's clock) turned the frames on, and why not.
 
     The video is decoded once, and each plan runs as soon as its last frame is in, so only the
     frames of the plans still to run are held (five seconds of frames a direction). Where the
@@ -226,10 +315,11 @@ def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Regist
     lost = traj.status == LOST
     plans = _plans(views, segment_of, traj, fps)
     if not plans:
-        return []
+        return [], []
     wanted = {index for plan in plans for index in plan.order}
     before_solved = reg.solved.copy()
     frames: dict[int, np.ndarray] = {}
+    notes = []
     for index, _, image in iter_frames(video, size=size):
         if index in wanted:
             frames[index] = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
@@ -240,9 +330,12 @@ def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Regist
                 backward = plan.order[0] > plan.span[1]  # only as far as the forward one left off
                 order = [i for i in plan.order if i >= still[0]] if backward else plan.order
                 view = views[plan.order[0]]
-                _follow(frames, order, view, int(segment_of[view.model]), reg, lost, cameras[view.model])
+                segment = int(segment_of[view.model])
+                turns, note = _gyro_turns(gyro, reg, segment, plan, fps)
+                notes.append(note)
+                _follow(frames, order, view, segment, reg, lost, cameras[view.model], fps, turns)
             needed = min((min(p.order) for p in plans), default=index + 1)
             frames = {i: frame for i, frame in frames.items() if i >= needed}
         if not plans:
             break
-    return runs(reg.solved & ~before_solved)
+    return runs(reg.solved & ~before_solved), notes

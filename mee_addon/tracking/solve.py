@@ -31,7 +31,8 @@ import numpy as np
 import pycolmap
 
 from .. import atomic
-from ..capture.video import VideoInfo, probe_video
+from ..capture.frame_telemetry import camera_imu
+from ..capture.video import VideoInfo, probe_video, read_telemetry
 from ..errors import InputError
 from ..lens import Lens
 from ..progress import Report, silent
@@ -140,7 +141,8 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     reg.segment = np.where(reg.segment >= 0, segment_of[reg.segment], -1)
     clock = time.perf_counter()
     report(0.98, "following the frames past the map's ends")
-    extended = extend_past_map(video, size, reg, views, cameras, segment_of, info.fps)
+    gyro = camera_imu(read_telemetry(video), "GYRO")
+    extended, followed_by = extend_past_map(video, size, reg, views, cameras, segment_of, info.fps, gyro)
     seconds["extend"] = time.perf_counter() - clock
     if (followed := followed_warning(extended, info.fps)) is not None:
         warnings.append(followed)
@@ -163,7 +165,8 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         "models_merged": int(np.sum(segment_of != np.arange(len(models)))),
         "solved_fraction": float(np.mean(traj.status == SOLVED)),
         "interpolated_fraction": float(np.mean(traj.status == INTERPOLATED)), "registered_fraction": registered,
-        "registration_stride": stride, "lost_spans": traj.spans(LOST), "extended_spans": extended, "segments": traj.segments(),
+        "registration_stride": stride, "lost_spans": traj.spans(LOST), "extended_spans": extended,
+        "extended_by": followed_by, "segments": traj.segments(),
         "camera": _camera_report(cameras[0], lens, choice), "lens": choice.to_json(lens),
         "K": lens.K.tolist(), "pass_seconds": {k: round(v, 2) for k, v in seconds.items()}, "threads": threads,
         "stabilisation": {"stabilised": info.stabilised, **body.record}, "warnings": warnings,
