@@ -22,6 +22,7 @@ def _run_cli(argv: list[str]) -> int:
 def register() -> None:
     global _cli_handle
     torch_location.use_installed()
+    torch_location.use_skipped_wheels()
     preferences.register()
     operators.register()
     panels.register()

@@ -51,14 +51,15 @@ def engine_python() -> str | None:
 def child_environment(own_python: bool = True) -> dict[str, str]:
     """The parent's environment with the engine importable. Blender's packages (and any
     PYTHONPATH Blender was started with) only reach Blender's own Python: another
-    interpreter brings its own, and Blender's numpy need not match them. PyTorch installed
-    from the preferences comes last, so Blender's own numpy is the one found."""
+    interpreter brings its own, and Blender's numpy need not match them. The wheels unpacked
+    where Blender skipped them and PyTorch installed from the preferences come last, so
+    Blender's own numpy is the one found."""
     env = dict(os.environ)
     if not own_python:
         env["PYTHONPATH"] = str(EXTENSION_DIR)
         return env
     paths = [str(EXTENSION_DIR)] + [p for p in sys.path if p.endswith("site-packages") and os.path.isdir(p)]
-    paths += [str(folder)] if (folder := torch_location.installed_folder()) else []
+    paths += [str(f) for f in (torch_location.unpacked_wheels_folder(), torch_location.installed_folder()) if f]
     env["PYTHONPATH"] = os.pathsep.join(paths + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     env["PYTHONNOUSERSITE"] = "1"
     return env

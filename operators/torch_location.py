@@ -1,10 +1,13 @@
-"""Where the preferences install PyTorch, and putting it on Blender's path.
+"""Where the preferences install PyTorch, where the wheels Blender skipped are unpacked, and
+putting both on Blender's path.
 
 torch goes into the extension's own user folder, which Blender keeps across upgrades of the
 extension (its install folder is wiped by each one). It is appended to ``sys.path``, after
 Blender's site-packages, so Blender's numpy stays the one imported; the background jobs get it
 the same way (``jobs.child_environment``). A checkout loaded as a plain add-on (the tests'
-way) has no extension folder and uses Blender's user scripts folder instead.
+way) has no extension folder and uses Blender's user scripts folder instead. The stable-ABI
+wheels that Blender 4.3 does not install (``mee_addon.skipped_wheels``) go into another such
+folder, one per Python version.
 """
 
 from __future__ import annotations
@@ -14,16 +17,29 @@ from pathlib import Path
 
 import bpy
 
+from ..mee_addon.skipped_wheels import MANIFEST, skipped_wheels, unpack
+
 ROOT_PACKAGE = __package__.rpartition(".")[0]
 FOLDER_NAME = "torch-cpu"
+#: The extension's wheels as Blender unpacked its zip.
+WHEELS_DIR = Path(__file__).resolve().parents[1] / "wheels"
+
+
+def _user_folder(name: str) -> Path:
+    try:
+        return Path(bpy.utils.extension_path_user(ROOT_PACKAGE, path=name))
+    except ValueError:  # not installed as an extension
+        return Path(bpy.utils.user_resource("SCRIPTS", path=f"{ROOT_PACKAGE}_data")) / name
 
 
 def folder() -> Path:
     """Where Install PyTorch (CPU) puts it, whether or not it is there yet."""
-    try:
-        return Path(bpy.utils.extension_path_user(ROOT_PACKAGE, path=FOLDER_NAME))
-    except ValueError:  # not installed as an extension
-        return Path(bpy.utils.user_resource("SCRIPTS", path=f"{ROOT_PACKAGE}_data")) / FOLDER_NAME
+    return _user_folder(FOLDER_NAME)
+
+
+def skipped_wheels_folder() -> Path:
+    """Where the wheels Blender skipped are unpacked for this Python, whether or not they are."""
+    return _user_folder(f"abi3-wheels-cp{sys.version_info[0]}{sys.version_info[1]}")
 
 
 def installed_folder() -> Path | None:
@@ -37,3 +53,23 @@ def use_installed() -> None:
     found = installed_folder()
     if found is not None and str(found) not in sys.path:
         sys.path.append(str(found))
+
+
+def unpacked_wheels_folder() -> Path | None:
+    """The folder of unpacked wheels, if one has been made."""
+    found = skipped_wheels_folder()
+    return found if (found / MANIFEST).is_file() else None
+
+
+def use_skipped_wheels() -> None:
+    """Unpack the extension's stable-ABI wheels that Blender did not install (OpenCV and
+    safetensors on Blender 4.3) and make them importable; nothing where Blender installed them."""
+    if not WHEELS_DIR.is_dir():
+        return
+    target = skipped_wheels_folder()
+    wheels = skipped_wheels(WHEELS_DIR, target)
+    if not wheels:
+        return
+    unpack(wheels, target)
+    if str(target) not in sys.path:
+        sys.path.append(str(target))
