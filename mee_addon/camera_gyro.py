@@ -26,7 +26,7 @@ AGREEMENT_STRETCH_S = 0.5
 STRETCH_STEP = 5
 #: How far (seconds) the picture's poses may lag or lead the gyro's clock: a rolling shutter
 #: reads the rows out over 10-30 ms, so the pose tracking finds is the mid-readout one; on a
-#: synthetic street walk the disagreement fell from 0.43° to 0.29° with the best lag, 6 ms.
+#: synthetic street walk the disagreement fell from 0.43° with none to 0.27° at the best, -6 ms.
 MAX_LAG_S = 0.04
 #: Lags tried first (seconds apart), then every millisecond around the best.
 COARSE_LAG_STEP_S = 0.005
@@ -44,24 +44,33 @@ class GyroPath:
     def __init__(self, gyro: TelemetryStream, start_s: float, end_s: float, bias: np.ndarray | None = None) -> None:
         inside = (gyro.time_s > start_s) & (gyro.time_s < end_s)
         self.times = np.concatenate([[start_s], gyro.time_s[inside], [end_s]])
-        self.rates = np.stack([np.interp(self.times, gyro.time_s, gyro.values[:, k]) for k in range(3)], axis=1)
-        self.rates -= 0.0 if bias is None else bias
+        self.rates = self._rates_at(gyro, self.times, bias)
+        self._gyro, self._bias = gyro, bias
         steps = Rotation.from_rotvec(0.5 * (self.rates[1:] + self.rates[:-1]) * np.diff(self.times)[:, None]).as_matrix()
         self.turned = np.empty((len(self.times), 3, 3))
         self.turned[0] = np.eye(3)
         for k, step in enumerate(steps):
             self.turned[k + 1] = self.turned[k] @ step
 
-    def at(self, time_s: float) -> np.ndarray:
-        """The orientation at ``time_s`` relative to the start (the last sample's, turned on at its rate)."""
-        k = int(np.clip(np.searchsorted(self.times, time_s, side="right") - 1, 0, len(self.times) - 1))
-        if time_s == self.times[k]:
-            return self.turned[k]
-        return self.turned[k] @ Rotation.from_rotvec(self.rates[k] * (time_s - self.times[k])).as_matrix()
+    @staticmethod
+    def _rates_at(gyro: TelemetryStream, times: np.ndarray, bias: np.ndarray | None) -> np.ndarray:
+        rates = np.stack([np.interp(times, gyro.time_s, gyro.values[:, k]) for k in range(3)], axis=-1)
+        return rates - (0.0 if bias is None else bias)
 
-    def between(self, start_s: float, end_s: float) -> np.ndarray:
-        """``R_wc(end) = R_wc(start) @ result``."""
-        return self.at(start_s).T @ self.at(end_s)
+    def at(self, times_s: np.ndarray) -> np.ndarray:
+        """Orientations (N, 3, 3) at ``times_s`` (within the stretch) relative to its start: the
+        sample before each turned on by the trapezoid to it, as between samples."""
+        times_s = np.asarray(times_s, dtype=np.float64)
+        if times_s.size and (times_s.min() < self.times[0] - 1e-9 or times_s.max() > self.times[-1] + 1e-9):
+            raise ValueError(f"times {times_s.min():.3f}-{times_s.max():.3f} s outside the integrated "
+                             f"{self.times[0]:.3f}-{self.times[-1]:.3f} s")
+        k = np.clip(np.searchsorted(self.times, times_s, side="right") - 1, 0, len(self.times) - 1)
+        partial = 0.5 * (self.rates[k] + self._rates_at(self._gyro, times_s, self._bias)) * (times_s - self.times[k])[:, None]
+        return self.turned[k] @ Rotation.from_rotvec(partial).as_matrix()
+
+    def between(self, start_s: np.ndarray, end_s: np.ndarray) -> np.ndarray:
+        """Per pair (N, 3, 3): ``R_wc(end) = R_wc(start) @ result``."""
+        return np.swapaxes(self.at(start_s), -1, -2) @ self.at(end_s)
 
 
 def gyro_rotation(gyro: TelemetryStream, start_s: float, end_s: float, bias: np.ndarray | None = None) -> np.ndarray:
@@ -78,40 +87,42 @@ def _pairs_near(times: np.ndarray, anchor_s: float) -> np.ndarray:
                           & (np.diff(times) < 0.1))
 
 
-def _around(gyro: TelemetryStream, anchor_s: float, bias: np.ndarray | None = None) -> GyroPath:
-    reach = BIAS_WINDOW_S + 2 * AGREEMENT_STRETCH_S
-    return GyroPath(gyro, anchor_s - reach, anchor_s + reach, bias)
-
-
 def gyro_bias(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, anchor_s: float) -> np.ndarray:
     """The gyro's bias (rad/s, camera axes): its mean rate less the tracked rotations' rate
     between consecutive frames within BIAS_WINDOW_S of ``anchor_s``; zero with under 10 pairs."""
     pairs = _pairs_near(times, anchor_s)
     if len(pairs) < 10:
         return np.zeros(3)
-    path = _around(gyro, anchor_s)
+    path = GyroPath(gyro, times[pairs[0]], times[pairs[-1] + 1])
     tracked = Rotation.from_matrix(np.einsum("nji,njk->nik", R_wc[pairs], R_wc[pairs + 1])).as_rotvec()
-    measured = Rotation.from_matrix(np.array([path.between(times[n], times[n + 1]) for n in pairs])).as_rotvec()
+    measured = Rotation.from_matrix(path.between(times[pairs], times[pairs + 1])).as_rotvec()
     return (measured - tracked).sum(axis=0) / (times[pairs + 1] - times[pairs]).sum()
+
+
+def _stretches(times: np.ndarray, anchor_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and ends (indices) of the AGREEMENT_STRETCH_S stretches of tracked frames within
+    BIAS_WINDOW_S of ``anchor_s``, a start every STRETCH_STEP frames."""
+    near = np.flatnonzero(np.abs(times - anchor_s) <= BIAS_WINDOW_S)[::STRETCH_STEP]
+    ends = np.searchsorted(times, times[near] + AGREEMENT_STRETCH_S - 1e-9)
+    ok = (ends < len(times)) & (np.abs(times[np.minimum(ends, len(times) - 1)] - anchor_s) <= BIAS_WINDOW_S)
+    ok[ok] &= times[ends[ok]] - times[near[ok]] <= 1.5 * AGREEMENT_STRETCH_S
+    return near[ok], ends[ok]
 
 
 def gyro_disagreement_deg(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, anchor_s: float,
                           bias: np.ndarray) -> float | None:
     """Median angle (degrees) between the tracked rotation and the gyro's, ``bias`` removed, over
     AGREEMENT_STRETCH_S stretches of tracked frames within BIAS_WINDOW_S of ``anchor_s``; None
-    where fewer than three stretches are tracked there."""
-    near = np.flatnonzero(np.abs(times - anchor_s) <= BIAS_WINDOW_S)
-    path = _around(gyro, anchor_s, bias)
-    angles = []
-    for a in near[::STRETCH_STEP]:
-        b = near[(times[near] >= times[a] + AGREEMENT_STRETCH_S)]
-        if not len(b) or times[b[0]] - times[a] > 1.5 * AGREEMENT_STRETCH_S:
-            continue
-        tracked = R_wc[a].T @ R_wc[b[0]]
-        angles.append(np.degrees(Rotation.from_matrix(tracked.T @ path.between(times[a], times[b[0]])).magnitude()))
-    if len(angles) < 3:
+    where fewer than three stretches are tracked there, or the gyro reads nothing finite."""
+    starts, ends = _stretches(times, anchor_s)
+    if len(starts) < 3:
         return None
-    return float(np.median(angles))
+    path = GyroPath(gyro, times[starts[0]], times[ends].max(), bias)
+    tracked = np.einsum("nji,njk->nik", R_wc[starts], R_wc[ends])
+    measured = path.between(times[starts], times[ends])
+    if not np.isfinite(measured).all():
+        return None
+    return float(np.degrees(np.median(Rotation.from_matrix(np.swapaxes(tracked, -1, -2) @ measured).magnitude())))
 
 
 def gyro_covers(gyro: TelemetryStream, start_s: float, end_s: float) -> bool:
@@ -140,19 +151,26 @@ class GyroFit:
 def fit_gyro(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, anchor_s: float) -> GyroFit | None:
     """The lag within MAX_LAG_S, and its bias, at which the gyro best matches the tracked
     rotations ``R_wc`` at ``times`` within BIAS_WINDOW_S of ``anchor_s``; None where too few
-    are tracked there to tell."""
-    def at(lag: float) -> GyroFit | None:
+    are tracked there to tell, or the gyro has no finite readings across them."""
+    near = times[np.abs(times - anchor_s) <= BIAS_WINDOW_S]
+    if not len(near) or not gyro_covers(gyro, near[0] - MAX_LAG_S, near[-1] + MAX_LAG_S):
+        return None
+
+    def fit_at_lag(lag: float) -> GyroFit | None:
         shifted = dataclasses.replace(gyro, time_s=gyro.time_s - lag)
         bias = gyro_bias(shifted, times, R_wc, anchor_s)
         off = gyro_disagreement_deg(shifted, times, R_wc, anchor_s, bias)
         return None if off is None else GyroFit(lag, bias, off)
 
-    coarse = [f for lag in np.arange(-MAX_LAG_S, MAX_LAG_S + 1e-9, COARSE_LAG_STEP_S) if (f := at(round(lag, 4)))]
-    if not coarse:
+    fits = {}
+    for lag in np.round(np.arange(-MAX_LAG_S, MAX_LAG_S + 1e-9, COARSE_LAG_STEP_S), 4):
+        fits[float(lag)] = fit_at_lag(float(lag))
+    if fits.get(0.0) is None:
         return None
-    best = min(coarse, key=lambda f: f.disagreement_deg)
-    fine = [f for lag in np.arange(best.lag_s - COARSE_LAG_STEP_S, best.lag_s + COARSE_LAG_STEP_S + 1e-9, 0.001)
-            if abs(lag) <= MAX_LAG_S + 1e-9 and (f := at(round(lag, 4)))]
-    best = min(fine + [best], key=lambda f: f.disagreement_deg)
-    none = next(f for f in coarse if f.lag_s == 0.0)
+    coarse = min((f for f in fits.values() if f is not None), key=lambda f: f.disagreement_deg)
+    for lag in np.round(np.arange(coarse.lag_s - COARSE_LAG_STEP_S, coarse.lag_s + COARSE_LAG_STEP_S + 1e-9, 0.001), 4):
+        if abs(lag) <= MAX_LAG_S + 1e-9 and float(lag) not in fits:
+            fits[float(lag)] = fit_at_lag(float(lag))
+    best = min((f for f in fits.values() if f is not None), key=lambda f: f.disagreement_deg)
+    none = fits[0.0]
     return best if best.disagreement_deg < LAG_GAIN * none.disagreement_deg else none

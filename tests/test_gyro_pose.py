@@ -15,7 +15,7 @@ from mee_addon.lens_profiles import HERO9_WIDE
 from mee_addon.rotations import matrix_angle
 from mee_addon.tracking.colmap_map import MapCamera
 from mee_addon.tracking.extend import GYRO_REACH_DEG, _Points, _pose
-from mee_addon.tracking.gyro_pose import MIN_INLIERS, solve_translation
+from mee_addon.tracking.gyro_pose import MIN_POSITION_INLIERS, solve_translation
 
 LENS = HERO9_WIDE.lens(640, 360)
 
@@ -43,7 +43,7 @@ def test_the_position_is_found_among_wrong_matches():
 
 def test_too_few_points_that_fit_give_no_position():
     camera, R_cw, _, xyz, xy, wrong = _scene(np.random.default_rng(2), 60, 0.0)
-    assert solve_translation(xy[: MIN_INLIERS - 1], xyz[: MIN_INLIERS - 1], camera, R_cw, seed=0) is None
+    assert solve_translation(xy[: MIN_POSITION_INLIERS - 1], xyz[: MIN_POSITION_INLIERS - 1], camera, R_cw, seed=0) is None
     # A rotation 10° off: no one position puts enough points where they are seen.
     turned = Rotation.from_euler("y", 10, degrees=True).as_matrix() @ R_cw
     assert solve_translation(xy, xyz, camera, turned, seed=0) is None

@@ -19,7 +19,7 @@ from mee_addon.capture.video import TelemetryStream
 from mee_addon.lens_profiles import HERO9_WIDE
 from mee_addon.tracking.accuracy import trajectory_errors
 from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
-from mee_addon.tracking.extend import MAX_SECONDS, extend_past_map
+from mee_addon.tracking.extend import GYRO_REACH_DEG, MAX_SECONDS, extend_past_map
 from mee_addon.tracking.keyframes import select_keyframes
 from mee_addon.tracking.register import register_frames
 from mee_addon.tracking.solve import followed_warning, key_views
@@ -75,22 +75,25 @@ def test_frames_the_map_left_out_are_followed_to_where_the_camera_was(mapped, wh
 
 
 def test_following_is_the_same_every_run(mapped):
-    """Issue 13 asks the same video to give the same trajectory: KLT and PnP (seeded) here."""
-    video, _, keys, views, cameras = mapped
+    """Issue 13 asks the same video to give the same trajectory: KLT, PnP and the gyro's
+    position solve (seeded) here, the last with a gyro that pulls the rotations its way."""
+    video, truth, keys, views, cameras = mapped
     short = _withheld(views, keys.frames, "end")
-    runs = []
-    for _ in range(2):
-        reg = register_frames(video, (640, 360), keys, short, cameras, threads=2)
-        runs.append((extend_past_map(video, (640, 360), reg, short, cameras, ONE_SEGMENT, FPS)[0], reg))
-    (spans_a, a), (spans_b, b) = runs
-    assert spans_a == spans_b and spans_a
-    assert np.array_equal(a.R_cw, b.R_cw) and np.array_equal(a.t_cw, b.t_cw) and np.array_equal(a.inliers, b.inliers)
+    for gyro in (None, _gyro(truth.R_wc, turning_from_s=(keys.frames - int(WITHHELD_S * FPS)) / FPS)):
+        runs = []
+        for _ in range(2):
+            reg = register_frames(video, (640, 360), keys, short, cameras, threads=2)
+            runs.append((*extend_past_map(video, (640, 360), reg, short, cameras, ONE_SEGMENT, FPS, gyro), reg))
+        (spans_a, notes_a, a), (spans_b, notes_b, b) = runs
+        assert spans_a == spans_b and spans_a and notes_a == notes_b
+        assert np.array_equal(a.R_cw, b.R_cw) and np.array_equal(a.t_cw, b.t_cw) and np.array_equal(a.inliers, b.inliers)
 
 
-def _gyro(R_wc: np.ndarray, swap_axes: bool = False) -> TelemetryStream:
+def _gyro(R_wc: np.ndarray, swap_axes: bool = False, turning_from_s: float | None = None) -> TelemetryStream:
     """What the camera's gyro reads along the walk (200 Hz, camera axes, a GoPro's bias of about
     0.5°/s and its noise); with ``swap_axes``, read with x and y exchanged, as a stream of
-    another camera's axes would be."""
+    another camera's axes would be; with ``turning_from_s``, a turn of 1°/s more than the
+    camera's from then on."""
     rng = np.random.default_rng(5)
     times = np.arange(0.0, SECONDS, 1 / 200)
     turning = Slerp(np.arange(len(R_wc)) / FPS, Rotation.from_matrix(R_wc))(np.clip(times, 0, (len(R_wc) - 1) / FPS))
@@ -98,17 +101,23 @@ def _gyro(R_wc: np.ndarray, swap_axes: bool = False) -> TelemetryStream:
     rates += rng.normal(0.0, 0.01, rates.shape)
     if swap_axes:
         rates = rates[:, [1, 0, 2]]
+    if turning_from_s is not None:
+        rates[times[1:] > turning_from_s, 1] += np.radians(1.0)
     return TelemetryStream("GYRO", 0.5 * (times[1:] + times[:-1]), rates, "rad/s", None, "ZXY", "camera")
 
 
 def test_the_camera_gyro_turns_the_followed_frames(mapped):
     """The gyro, its lag and bias fitted against the mapped frames, says where each followed frame's
-    rotation should be; on this clean walk PnP stays within reach of it, so nothing moves
-    (``test_gyro_pose`` has the frames where it does)."""
+    rotation should be; on this clean walk PnP stays within reach of the true gyro, so nothing
+    moves, and a gyro that turns away pulls the rotations after it (``test_gyro_pose`` has the
+    frames PnP cannot place)."""
     video, truth, keys, views, cameras = mapped
     short = _withheld(views, keys.frames, "end")
     results = {}
-    for label, gyro in (("none", None), ("gyro", _gyro(truth.R_wc)), ("swapped", _gyro(truth.R_wc, swap_axes=True))):
+    span_s = (keys.frames - int(WITHHELD_S * FPS)) / FPS
+    gyros = {"none": None, "gyro": _gyro(truth.R_wc), "swapped": _gyro(truth.R_wc, swap_axes=True),
+             "turning": _gyro(truth.R_wc, turning_from_s=span_s)}
+    for label, gyro in gyros.items():
         reg = register_frames(video, (640, 360), keys, short, cameras, threads=2)
         lost_before = build_trajectory(reg, FPS).status == LOST
         extended, notes = extend_past_map(video, (640, 360), reg, short, cameras, ONE_SEGMENT, FPS, gyro)
@@ -125,6 +134,12 @@ def test_the_camera_gyro_turns_the_followed_frames(mapped):
     assert [n["gyro"] for n in notes] == [False] and "apart in half a second" in notes[0]["reason"]
     assert np.array_equal(ang, results["none"][1]) and np.array_equal(pos, results["none"][2])
     assert results["none"][0][0]["reason"] == "the video has no camera gyro"
+    # A gyro that turns on 1°/s beyond the camera inside the span (1.5° by its end) pulls the
+    # followed rotations with it, to within reach: PnP's own stay within 0.2° of the truth.
+    notes, ang, pos, extended = results["turning"]
+    assert [n["gyro"] for n in notes] == [True] and results["none"][1].max() < 0.2
+    assert 1.0 - GYRO_REACH_DEG - 0.2 < ang.max() < 1.5 - GYRO_REACH_DEG + 0.3
+    assert sum(last - first + 1 for first, last in extended) == len(ang)
 
 
 def test_a_span_is_followed_no_further_than_max_seconds(mapped):

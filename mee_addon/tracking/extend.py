@@ -32,8 +32,9 @@ import numpy as np
 import pycolmap
 from scipy.spatial.transform import Rotation
 
-from ..camera_gyro import BIAS_WINDOW_S, GyroFit, fit_gyro, gyro_covers
+from ..camera_gyro import MAX_LAG_S, GyroFit, fit_gyro, gyro_covers
 from ..capture.video import TelemetryStream, iter_frames
+from ..rotations import matrix_angle
 from .gyro_pose import solve_translation
 from .keyframes import corner_spacing, detect_corners, track
 from .register import MAX_ERROR_PX, MIN_INLIERS, KeyView, Registration, solve_pnp
@@ -152,11 +153,12 @@ class _GyroTurns:
     fit: GyroFit
 
     def turned(self, R_cw: np.ndarray, from_s: float, to_s: float) -> np.ndarray:
+        """The cam_from_world rotation at ``to_s`` of a camera turned ``R_cw`` at ``from_s``."""
         return self.fit.rotation(self.gyro, from_s, to_s).T @ R_cw
 
 
 def _within(R_cw: np.ndarray, expected: np.ndarray, reach_deg: float) -> np.ndarray:
-    """``R_cw`` brought to within ``reach_deg`` of ``expected`` along the shortest turn between them."""
+    """``R_cw`` brought to ``reach_deg`` of ``expected`` (where it is further) along the shortest turn between them."""
     turn = Rotation.from_matrix(R_cw @ expected.T).as_rotvec()
     angle = np.degrees(np.linalg.norm(turn))
     if angle <= reach_deg:
@@ -171,16 +173,19 @@ def _pose(points: _Points, known: np.ndarray, camera: pycolmap.Camera, expected:
     the position solved for that rotation; where PnP finds too few inliers, the gyro's rotation
     and the position alone (three unknowns need fewer points). None where too few points fit."""
     found = solve_pnp(points.xy[known] + 0.5, points.xyz[known], camera, MIN_INLIERS)
-    if found is not None:
-        R_cw, t_cw = found[0].rotation.matrix(), np.asarray(found[0].translation)
-        if expected is None or (R := _within(R_cw, expected, GYRO_REACH_DEG)) is R_cw:
-            return R_cw, t_cw, found[1]
-    elif expected is None:
-        return None
-    else:
-        R = expected
-    moved = solve_translation(points.xy[known] + 0.5, points.xyz[known], camera, R, seed)
-    return None if moved is None else (R, *moved)
+    pnp = None if found is None else (found[0].rotation.matrix(), np.asarray(found[0].translation), found[1])
+    if expected is None:
+        return pnp
+    if pnp is not None:
+        turn_deg = np.degrees(matrix_angle(pnp[0], expected))
+        if turn_deg <= GYRO_REACH_DEG:
+            return pnp
+    tries = [expected] if pnp is None else [_within(pnp[0], expected, GYRO_REACH_DEG), expected]
+    for R in tries:
+        moved = solve_translation(points.xy[known] + 0.5, points.xyz[known], camera, R, seed)
+        if moved is not None:
+            return R, *moved
+    return pnp  # no position fits near the gyro's rotation: PnP's own pose rather than a lost frame
 
 
 def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segment: int, reg: Registration,
@@ -276,21 +281,23 @@ def _plans(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory, 
     return sorted(plans, key=lambda plan: plan.needs_up_to)
 
 
-def _gyro_turns(gyro: TelemetryStream | None, reg: Registration, segment: int, plan: _Plan,
+def _gyro_turns(gyro: TelemetryStream | None, reg: Registration, mapped: np.ndarray, segment: int, plan: _Plan,
                 fps: float) -> tuple[_GyroTurns | None, dict]:
-    """The gyro for one plan, its bias measured against the segment's posed frames around the
-    anchor, or None where it cannot be trusted there; and what was decided, for the record."""
+    """The gyro for one plan, its lag and bias fitted against the segment's ``mapped`` frames
+    (posed before any following, so no followed frame judges the gyro) around the anchor, or
+    None where it cannot be trusted there; and what was decided, for the record."""
     anchor_s = plan.order[0] / fps
     note: dict = {"span": list(plan.span), "from": plan.order[0], "gyro": False}
     if gyro is None:
         return None, {**note, "reason": "the video has no camera gyro"}
-    if not gyro_covers(gyro, min(plan.order) / fps - BIAS_WINDOW_S, max(plan.order) / fps):
+    if not gyro_covers(gyro, min(plan.order) / fps - MAX_LAG_S, max(plan.order) / fps + MAX_LAG_S):
         return None, {**note, "reason": "the camera gyro has no readings (or unreadable ones) here"}
-    posed = np.flatnonzero(reg.solved & (reg.segment == segment))
+    posed = np.flatnonzero(mapped & (reg.segment == segment))
     times, R_wc = posed / fps, np.transpose(reg.R_cw[posed], (0, 2, 1))
     fit = fit_gyro(gyro, times, R_wc, anchor_s)
     if fit is None:
-        return None, {**note, "reason": "too few posed frames beside the span to check the gyro against"}
+        return None, {**note, "reason": "too few posed frames beside the span, or no gyro readings there, to check "
+                                        "the gyro against"}
     off = fit.disagreement_deg
     note = {**note, "gyro_disagreement_deg": round(off, 3), "gyro_lag_ms": round(1000 * fit.lag_s, 1),
             "gyro_bias_deg_s": np.round(np.degrees(fit.bias), 3).tolist()}
@@ -331,7 +338,7 @@ def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Regist
                 order = [i for i in plan.order if i >= still[0]] if backward else plan.order
                 view = views[plan.order[0]]
                 segment = int(segment_of[view.model])
-                turns, note = _gyro_turns(gyro, reg, segment, plan, fps)
+                turns, note = _gyro_turns(gyro, reg, before_solved, segment, plan, fps)
                 notes.append(note)
                 _follow(frames, order, view, segment, reg, lost, cameras[view.model], fps, turns)
             needed = min((min(p.order) for p in plans), default=index + 1)

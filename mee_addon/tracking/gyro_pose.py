@@ -18,7 +18,7 @@ import pycolmap
 from .register import MAX_ERROR_PX
 
 #: Inliers a position needs; PnP's six unknowns need 25 (``register.MIN_INLIERS``).
-MIN_INLIERS = 15
+MIN_POSITION_INLIERS = 15
 #: RANSAC hypotheses (pairs of points); with half the points outliers, 1 - 0.75^100 finds a clean pair.
 HYPOTHESES = 100
 #: Reweighting rounds of the final least squares.
@@ -38,40 +38,43 @@ def _solve(rays: np.ndarray, rotated: np.ndarray, depth: np.ndarray | None = Non
     return np.linalg.lstsq(A, b, rcond=None)[0]
 
 
-def _errors_px(rays: np.ndarray, rotated: np.ndarray, t: np.ndarray, focal: float) -> np.ndarray:
-    """Reprojection errors (pixels, the lens's mean focal length) in undistorted coordinates; inf behind the camera."""
+def _errors_px(camera: pycolmap.Camera, xy: np.ndarray, rotated: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Reprojection errors in the image's pixels, through the lens as PnP measures them (on a
+    fisheye the undistorted plane stretches a pixel to 3.6 at the corners); inf behind the camera."""
     cam = rotated + t
-    with np.errstate(divide="ignore", invalid="ignore"):
-        error = np.linalg.norm(cam[:, :2] / cam[:, 2:] - rays[:, :2], axis=1) * focal
-    return np.where(cam[:, 2] > 1e-6, error, np.inf)
+    front = cam[:, 2] > 1e-6
+    error = np.full(len(cam), np.inf)
+    if front.any():
+        error[front] = np.linalg.norm(camera.img_from_cam(cam[front]) - xy[front], axis=1)
+    return error
 
 
 def solve_translation(xy: np.ndarray, xyz: np.ndarray, camera: pycolmap.Camera, R_cw: np.ndarray,
-                      seed: int, min_inliers: int = MIN_INLIERS) -> tuple[np.ndarray, np.ndarray] | None:
+                      seed: int, min_inliers: int = MIN_POSITION_INLIERS) -> tuple[np.ndarray, np.ndarray] | None:
     """cam_from_world's translation for a camera turned ``R_cw`` seeing world points ``xyz`` at
     COLMAP pixels ``xy`` (the lens model undistorts them), and which matches are its inliers;
     None with fewer than ``min_inliers``. ``seed`` fixes the RANSAC draws: the same frame gives
     the same pose every run."""
     if len(xy) < min_inliers:
         return None
-    rays = camera.cam_from_img(np.asarray(xy, dtype=np.float64))
+    xy = np.asarray(xy, dtype=np.float64)
+    rays = camera.cam_from_img(xy)
     rotated = np.asarray(xyz, dtype=np.float64) @ R_cw.T
-    focal = camera.mean_focal_length()
     rng = np.random.default_rng(seed)
     best, best_count = None, 0
     for _ in range(HYPOTHESES):
         pair = rng.choice(len(rays), 2, replace=False)
         t = _solve(rays[pair], rotated[pair])
-        count = int(np.sum(_errors_px(rays, rotated, t, focal) < MAX_ERROR_PX))
+        count = int(np.sum(_errors_px(camera, xy, rotated, t) < MAX_ERROR_PX))
         if count > best_count:
             best, best_count = t, count
     if best is None or best_count < min_inliers:
         return None
     t = best
     for _ in range(REFINE_ROUNDS):
-        inliers = _errors_px(rays, rotated, t, focal) < MAX_ERROR_PX
+        inliers = _errors_px(camera, xy, rotated, t) < MAX_ERROR_PX
         if inliers.sum() < min_inliers:
             return None
         t = _solve(rays[inliers], rotated[inliers], (rotated[inliers] + t)[:, 2])
-    inliers = _errors_px(rays, rotated, t, focal) < MAX_ERROR_PX
+    inliers = _errors_px(camera, xy, rotated, t) < MAX_ERROR_PX
     return (t, inliers) if inliers.sum() >= min_inliers else None
