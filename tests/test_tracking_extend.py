@@ -19,7 +19,7 @@ from mee_addon.capture.video import TelemetryStream
 from mee_addon.lens_profiles import HERO9_WIDE
 from mee_addon.tracking.accuracy import trajectory_errors
 from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
-from mee_addon.tracking.extend import GYRO_REACH_DEG, MAX_SECONDS, extend_past_map
+from mee_addon.tracking.extend import GYRO_REACH_DEG, MAX_SECONDS, NO_GYRO, STABILISED, extend_past_map, gyro_to_follow
 from mee_addon.tracking.keyframes import select_keyframes
 from mee_addon.tracking.register import register_frames
 from mee_addon.tracking.solve import followed_warning, key_views
@@ -133,13 +133,24 @@ def test_the_camera_gyro_turns_the_followed_frames(mapped):
     notes, ang, pos, extended = results["swapped"]
     assert [n["gyro"] for n in notes] == [False] and "apart in half a second" in notes[0]["reason"]
     assert np.array_equal(ang, results["none"][1]) and np.array_equal(pos, results["none"][2])
-    assert results["none"][0][0]["reason"] == "the video has no camera gyro"
+    assert results["none"][0][0]["reason"] == NO_GYRO
     # A gyro that turns on 1°/s beyond the camera inside the span (1.5° by its end) pulls the
     # followed rotations with it, to within reach: PnP's own stay within 0.2° of the truth.
     notes, ang, pos, extended = results["turning"]
     assert [n["gyro"] for n in notes] == [True] and results["none"][1].max() < 0.2
     assert 1.0 - GYRO_REACH_DEG - 0.2 < ang.max() < 1.5 - GYRO_REACH_DEG + 0.3
     assert sum(last - first + 1 for first, last in extended) == len(ang)
+
+
+def test_a_picture_stabilised_in_the_camera_is_not_followed_by_its_gyro():
+    """HyperSmooth turns the picture against the camera, whose turn the gyro measures."""
+    gyro = _gyro(np.tile(np.eye(3), (int(SECONDS * FPS), 1, 1)))
+    other = TelemetryStream("GYRO", gyro.time_s, gyro.values, "rad/s", None, None, "stored")
+    assert gyro_to_follow({"GYRO": gyro}, stabilised=False) == (gyro, None)
+    assert gyro_to_follow({"GYRO": gyro}, stabilised=None) == (gyro, None)  # the check beside each span decides
+    assert gyro_to_follow({"GYRO": gyro}, stabilised=True) == (None, STABILISED)
+    assert gyro_to_follow({"GYRO": other}, stabilised=False) == (None, NO_GYRO)  # axes not known to be the camera's
+    assert gyro_to_follow({}, stabilised=False) == (None, NO_GYRO)
 
 
 def test_a_span_is_followed_no_further_than_max_seconds(mapped):

@@ -33,6 +33,7 @@ import pycolmap
 from scipy.spatial.transform import Rotation
 
 from ..camera_gyro import MAX_LAG_S, GyroFit, fit_gyro, gyro_covers
+from ..capture.frame_telemetry import camera_imu
 from ..capture.video import TelemetryStream, iter_frames
 from ..rotations import matrix_angle
 from .gyro_pose import solve_translation
@@ -281,15 +282,32 @@ def _plans(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory, 
     return sorted(plans, key=lambda plan: plan.needs_up_to)
 
 
+NO_GYRO = "the video has no camera gyro (or none in known axes)"
+STABILISED = ("the picture was stabilised in the camera, so it does not turn as the camera does (the gyro "
+              "measures the camera)")
+
+
+def gyro_to_follow(streams: dict[str, TelemetryStream], stabilised: bool | None) -> tuple[TelemetryStream | None, str | None]:
+    """The video's gyro for following, or None and why not. A picture the camera stabilised
+    (HyperSmooth) turns less than the camera its gyro measures; where the file does not say,
+    the disagreement check beside each span (``MAX_GYRO_DISAGREEMENT_DEG``) is what refuses it."""
+    gyro = camera_imu(streams, "GYRO")
+    if gyro is None:
+        return None, NO_GYRO
+    if stabilised:
+        return None, STABILISED
+    return gyro, None
+
+
 def _gyro_turns(gyro: TelemetryStream | None, reg: Registration, mapped: np.ndarray, segment: int, plan: _Plan,
-                fps: float) -> tuple[_GyroTurns | None, dict]:
+                fps: float, no_gyro: str = NO_GYRO) -> tuple[_GyroTurns | None, dict]:
     """The gyro for one plan, its lag and bias fitted against the segment's ``mapped`` frames
     (posed before any following, so no followed frame judges the gyro) around the anchor, or
     None where it cannot be trusted there; and what was decided, for the record."""
     anchor_s = plan.order[0] / fps
     note: dict = {"span": list(plan.span), "from": plan.order[0], "gyro": False}
     if gyro is None:
-        return None, {**note, "reason": "the video has no camera gyro"}
+        return None, {**note, "reason": no_gyro}
     if not gyro_covers(gyro, min(plan.order) / fps - MAX_LAG_S, max(plan.order) / fps + MAX_LAG_S):
         return None, {**note, "reason": "the camera gyro has no readings (or unreadable ones) here"}
     posed = np.flatnonzero(mapped & (reg.segment == segment))
@@ -309,11 +327,12 @@ def _gyro_turns(gyro: TelemetryStream | None, reg: Registration, mapped: np.ndar
 
 def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Registration, views: dict[int, KeyView],
                     cameras: list[pycolmap.Camera], segment_of: np.ndarray, fps: float,
-                    gyro: TelemetryStream | None = None) -> tuple[list[tuple[int, int]], list[dict]]:
+                    gyro: TelemetryStream | None = None, no_gyro: str = NO_GYRO) -> tuple[list[tuple[int, int]], list[dict]]:
     """Pose, in ``reg`` (its segments already merged: ``segment_of`` maps each model to its
     segment), the frames of each lost span that the mapped keyframes on either side can be
     followed into; the runs of frames posed so, and per direction followed whether the camera's
-    ``gyro`` (camera axes, on the video's clock) turned the frames on, and why not.
+    ``gyro`` (camera axes, on the video's clock) turned the frames on, and why not (``no_gyro``:
+    why there is none).
 
     The video is decoded once, and each plan runs as soon as its last frame is in, so only the
     frames of the plans still to run are held (five seconds of frames a direction). Where the
@@ -338,7 +357,7 @@ def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Regist
                 order = [i for i in plan.order if i >= still[0]] if backward else plan.order
                 view = views[plan.order[0]]
                 segment = int(segment_of[view.model])
-                turns, note = _gyro_turns(gyro, reg, before_solved, segment, plan, fps)
+                turns, note = _gyro_turns(gyro, reg, before_solved, segment, plan, fps, no_gyro)
                 notes.append(note)
                 _follow(frames, order, view, segment, reg, lost, cameras[view.model], fps, turns)
             needed = min((min(p.order) for p in plans), default=index + 1)

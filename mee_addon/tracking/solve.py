@@ -31,7 +31,6 @@ import numpy as np
 import pycolmap
 
 from .. import atomic
-from ..capture.frame_telemetry import camera_imu
 from ..capture.video import VideoInfo, probe_video, read_telemetry
 from ..errors import InputError
 from ..lens import Lens
@@ -48,7 +47,7 @@ from .colmap_map import (
     map_quality,
     seed_everything,
 )
-from .extend import extend_past_map
+from .extend import NO_GYRO, extend_past_map, gyro_to_follow
 from .keyframes import MIN_CORNERS, KeyframeOptions, Keyframes, select_keyframes
 from .lens_choice import BoardScan, LensChoice, choose_lens, held_to_range, priors, rounded
 from .merge import agree, camera_poses, merge_overlapping
@@ -141,8 +140,9 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     reg.segment = np.where(reg.segment >= 0, segment_of[reg.segment], -1)
     clock = time.perf_counter()
     report(0.98, "following the frames past the map's ends")
-    gyro = camera_imu(read_telemetry(video), "GYRO")
-    extended, followed_by = extend_past_map(video, size, reg, views, cameras, segment_of, info.fps, gyro)
+    gyro, no_gyro = gyro_to_follow(read_telemetry(video), info.stabilised)
+    extended, followed_by = extend_past_map(video, size, reg, views, cameras, segment_of, info.fps, gyro,
+                                            no_gyro or NO_GYRO)
     seconds["extend"] = time.perf_counter() - clock
     if (followed := followed_warning(extended, info.fps)) is not None:
         warnings.append(followed)
