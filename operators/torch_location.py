@@ -13,11 +13,12 @@ folder, one per Python version.
 from __future__ import annotations
 
 import sys
+import zipfile
 from pathlib import Path
 
 import bpy
 
-from ..mee_addon.skipped_wheels import MANIFEST, skipped_wheels, unpack
+from ..mee_addon.skipped_wheels import skipped_wheels, unpack
 
 ROOT_PACKAGE = __package__.rpartition(".")[0]
 FOLDER_NAME = "torch-cpu"
@@ -26,6 +27,7 @@ WHEELS_DIR = Path(__file__).resolve().parents[1] / "wheels"
 
 
 def _user_folder(name: str) -> Path:
+    """A folder of the extension's own that Blender keeps across its upgrades."""
     try:
         return Path(bpy.utils.extension_path_user(ROOT_PACKAGE, path=name))
     except ValueError:  # not installed as an extension
@@ -37,9 +39,8 @@ def folder() -> Path:
     return _user_folder(FOLDER_NAME)
 
 
-def skipped_wheels_folder() -> Path:
-    """Where the wheels Blender skipped are unpacked for this Python, whether or not they are."""
-    return _user_folder(f"abi3-wheels-cp{sys.version_info[0]}{sys.version_info[1]}")
+#: The folder of wheels unpacked where Blender skipped them, once ``use_skipped_wheels`` made or found it.
+_unpacked: Path | None = None
 
 
 def installed_folder() -> Path | None:
@@ -56,20 +57,27 @@ def use_installed() -> None:
 
 
 def unpacked_wheels_folder() -> Path | None:
-    """The folder of unpacked wheels, if one has been made."""
-    found = skipped_wheels_folder()
-    return found if (found / MANIFEST).is_file() else None
+    """The folder of the wheels Blender skipped, unpacked, where this session uses one."""
+    return _unpacked
 
 
 def use_skipped_wheels() -> None:
     """Unpack the extension's stable-ABI wheels that Blender did not install (OpenCV and
-    safetensors on Blender 4.3) and make them importable; nothing where Blender installed them."""
+    safetensors on Blender 4.3) and make them importable; nothing where Blender installed them.
+    A failure (a full disk, files held open) is printed, not raised: the add-on still enables,
+    and the stages that need those packages say which one is missing."""
+    global _unpacked
     if not WHEELS_DIR.is_dir():
         return
-    target = skipped_wheels_folder()
-    wheels = skipped_wheels(WHEELS_DIR, target)
-    if not wheels:
+    ours = _user_folder("skipped-wheels")
+    try:
+        wheels = skipped_wheels(WHEELS_DIR, ours)
+        if not wheels:
+            return
+        _unpacked = unpack(wheels, ours)
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        print(f"MEE Mocap: could not unpack the wheels Blender skipped ({exc}); restart Blender to try again")
         return
-    unpack(wheels, target)
-    if str(target) not in sys.path:
-        sys.path.append(str(target))
+    print(f"MEE Mocap: {len(wheels)} wheels Blender skipped are used from {_unpacked}")
+    if str(_unpacked) not in sys.path:
+        sys.path.append(str(_unpacked))

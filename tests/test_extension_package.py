@@ -145,13 +145,15 @@ def test_the_linux_zip_runs_the_capture_stages_on_its_own_wheels_and_installs_py
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     report = json.loads(next(ln for ln in done.stdout.splitlines() if ln.startswith("REPORT "))[len("REPORT "):])
     bundled = str(user / "extensions" / ".local")
-    # Blender 4.3 skips stable-ABI wheels (OpenCV's, safetensors'); the add-on unpacks those itself.
-    unpacked = str(user / "extensions" / ".user" / "user_default" / "mee_mocap" / "abi3-wheels-cp")
+    # Blender 4.3 skips stable-ABI wheels (OpenCV's, safetensors'); the add-on unpacks those itself,
+    # there only.
+    unpacked = str(user / "extensions" / ".user" / "user_default" / "mee_mocap" / "skipped-wheels" / "cp3")
+    skips = report["blender_version"][:2] == [4, 3]
     assert report["hidden_before"] == ["scipy", "cv2", "pycolmap", "matplotlib", "safetensors"]
     assert report["enabled"]
     for where in (report["blender_imports"], report["engine_imports"]):
         assert set(where) == set(report["hidden_before"]), where
-        assert all(path.startswith(bundled) or (name in ("cv2", "safetensors") and path.startswith(unpacked))
+        assert all(path.startswith(unpacked if skips and name in ("cv2", "safetensors") else bundled)
                    for name, path in where.items()), where
     assert report["engine_command"][0] == sys.executable
     assert report["import_take"] is None and report["slam"] is None and report["calibrate"] is None

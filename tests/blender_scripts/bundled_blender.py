@@ -23,7 +23,7 @@ torch_wheels = sys.argv[3] if len(sys.argv) > 3 else None
 MODULE = "bl_ext.user_default.mee_mocap"
 CAPTURE_MODULES = ("scipy", "cv2", "pycolmap", "matplotlib", "safetensors")
 WHERE = "import json, {0}; print(json.dumps({{m: __import__(m).__file__ for m in {1!r}}}))"
-report = {"hidden_before": []}
+report = {"hidden_before": [], "blender_version": list(bpy.app.version)}
 for name in CAPTURE_MODULES:
     try:
         __import__(name)
