@@ -161,3 +161,29 @@ def test_training_targets_rebuild_the_augmented_pose():
     assert ((scale > 0.85 * 1.45 / 1.5 - 1e-3) & (scale < 1.15 * 2.0 / 1.5 + 1e-3)).all() and scale.std() > 0.01
     ideal = simulate(source.gather(starts), ModelConfig(), None)[0]
     assert not torch.allclose(feats, ideal, atol=1e-2)
+
+
+def test_a_waving_wrists_path_comes_back_from_its_acceleration_despite_a_bias():
+    """``integrated``: a 10 cm wave at 1.5 Hz read by a watch with a 0.1 m/s² bias, integrated
+    twice; what a quadratic in time cannot tell (start, speed, bias) is taken out of both."""
+    t = torch.arange(40, dtype=torch.float64) / 30.0
+    wave = 0.1 * torch.sin(2 * math.pi * 1.5 * t)
+    acc = torch.zeros(1, 40, 2, 3, dtype=torch.float64)
+    acc[0, :, 1, 2] = -(2 * math.pi * 1.5) ** 2 * wave + 0.1
+    path = features.detrended_paths(acc)[0]
+    basis = torch.stack([torch.ones(40), t, t * t], dim=1).double()
+    truth = wave - basis @ torch.linalg.lstsq(basis, wave[:, None]).solution[:, 0]
+    assert (path[:, 1, 2] - truth).abs().max() < 0.002 and truth.abs().max() > 0.08
+    assert path[:, 0].abs().max() < 1e-9 and path[:, 1, :2].abs().max() < 1e-9
+
+
+def test_the_integrated_paths_add_six_values_to_each_representation():
+    motion = retarget(read_bvh(DEMO_BVH))
+    s = from_motion(motion)
+    tensors = [torch.from_numpy(a[10:50][None]).float() for a in (s.head_pos, s.head_rot, s.wrist_rot, s.wrist_acc)]
+    plain, _ = features.input_features(*tensors, dual=True)
+    more, _ = features.input_features(*tensors, dual=True, integrated=True)
+    n, k = features.FEATURES_PER_REP, features.INTEGRATED_PER_REP
+    assert more.shape == (1, 40, 2 * (n + k))
+    assert torch.equal(more[..., :n], plain[..., :n]) and torch.equal(more[..., n + k:2 * n + k], plain[..., n:])
+    assert more[..., n:n + k].abs().max() > 0.01  # the demo clip's wrists move

@@ -10,7 +10,12 @@ took away, the paper's dual representation (supplement 2.2).
 
 Per frame and representation, 31 values as in the reference design: head height (1),
 gravity's direction in the head frame (3), head rotation in 6D (6) and position (3), and
-for each wrist its rotation in 6D (6) and acceleration (3).
+for each wrist its rotation in 6D (6) and acceleration (3). Optionally (``integrated``) 6 more:
+each wrist's path over the window from its acceleration integrated twice, less the best
+quadratic in time (the unknown start, speed and the watch's bias). Where the arms are between
+wrist rotations is most of the error on styles never seen (wrists 12.7 cm, elbows 9.6 on
+*happy*); the accelerations say it, but only integrated twice, which a small network need not
+learn to do (``train --integrated``; the weights README has what it measured).
 """
 
 from __future__ import annotations
@@ -22,6 +27,10 @@ import torch
 from .. import rotations_torch as rt
 
 FEATURES_PER_REP = 31
+#: Values per representation that ``integrated`` adds: each wrist's detrended path (3 + 3).
+INTEGRATED_PER_REP = 6
+#: F_est's clock (frames a second), the time step of the integration.
+INTEGRATION_FPS = 30.0
 END_EFFECTORS = (20, 21, 7, 8)  # left/right wrist, left/right ankle
 BODY_JOINTS = 22
 HEAD = 15
@@ -72,7 +81,23 @@ def reference_frame(head_pos: torch.Tensor, head_rot: torch.Tensor) -> Frame:
     return Frame(heading_matrix(head_rot[:, mid]), origin)
 
 
-def _one_representation(axes: Frame, origin: torch.Tensor, head_pos, head_rot, wrist_rot, wrist_acc) -> torch.Tensor:
+def detrended_paths(wrist_acc: torch.Tensor) -> torch.Tensor:
+    """Each wrist's path (B, W, 2, 3; metres, world axes) over its window: the acceleration
+    integrated twice, less its least-squares quadratic in time, which takes up the unknown
+    position and velocity at the start and a constant bias alike."""
+    window = wrist_acc.shape[1]
+    steps = torch.cumsum(wrist_acc, dim=1) / INTEGRATION_FPS ** 2  # x[k+1] - x[k], up to a constant
+    # x[k] is the sum of the steps before k: a second difference undone exactly (a plain double
+    # sum lags half a frame, 3.7 cm on a 10 cm wave at 1.5 Hz).
+    path = torch.cumsum(steps, dim=1) - steps
+    t = torch.linspace(-1.0, 1.0, window, dtype=wrist_acc.dtype)
+    basis, _ = torch.linalg.qr(torch.stack([torch.ones_like(t), t, t * t], dim=1))  # (W, 3), orthonormal
+    residual = torch.eye(window, dtype=wrist_acc.dtype) - basis @ basis.T
+    return torch.einsum("vw,bw...->bv...", residual, path)
+
+
+def _one_representation(axes: Frame, origin: torch.Tensor, head_pos, head_rot, wrist_rot, wrist_acc,
+                        paths: torch.Tensor | None = None) -> torch.Tensor:
     batch, window = head_pos.shape[:2]
     head_r = axes.rot_to_local(head_rot)
     gravity_in_head = head_rot[..., 2, :]  # R^T e_z: the world's up seen from the head
@@ -82,24 +107,28 @@ def _one_representation(axes: Frame, origin: torch.Tensor, head_pos, head_rot, w
         rt.matrix_to_6d(axes.rot_to_local(wrist_rot)).reshape(batch, window, 12),
         axes.to_local(wrist_acc).reshape(batch, window, 6),
     ]
+    if paths is not None:
+        parts.append(axes.to_local(paths).reshape(batch, window, INTEGRATED_PER_REP))
     return torch.cat(parts, dim=-1)
 
 
 def input_features(
-    head_pos: torch.Tensor, head_rot: torch.Tensor, wrist_rot: torch.Tensor, wrist_acc: torch.Tensor, dual: bool = True
+    head_pos: torch.Tensor, head_rot: torch.Tensor, wrist_rot: torch.Tensor, wrist_acc: torch.Tensor, dual: bool = True,
+    integrated: bool = False,
 ) -> tuple[torch.Tensor, Frame]:
-    """Network input (B, W, 31 or 62) and the window's reference frame.
+    """Network input (B, W, 31 or 62; 37 or 74 ``integrated``) and the window's reference frame.
 
     ``head_pos`` (B, W, 3) with heights above the floor, ``head_rot`` (B, W, 3, 3),
     ``wrist_rot`` (B, W, 2, 3, 3) global wrist joint rotations [left, right], ``wrist_acc``
     (B, W, 2, 3) world accelerations in m/s^2.
     """
     frame = reference_frame(head_pos, head_rot)
-    normalised = _one_representation(frame, frame.origin, head_pos, head_rot, wrist_rot, wrist_acc)
+    paths = detrended_paths(wrist_acc) if integrated else None
+    normalised = _one_representation(frame, frame.origin, head_pos, head_rot, wrist_rot, wrist_acc, paths)
     if not dual:
         return normalised, frame
     world_axes = Frame(torch.eye(3, dtype=head_pos.dtype).expand_as(frame.heading), frame.origin)
-    global_ = _one_representation(world_axes, frame.origin, head_pos, head_rot, wrist_rot, wrist_acc)
+    global_ = _one_representation(world_axes, frame.origin, head_pos, head_rot, wrist_rot, wrist_acc, paths)
     return torch.cat([normalised, global_], dim=-1), frame
 
 

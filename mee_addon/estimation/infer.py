@@ -153,7 +153,7 @@ class Estimator:
         twists = self.model.mirror_twists
         if self.mirror:
             views.append(mirror_sensors(head_pos, head_rot, wrist_rot, wrist_acc, twists, HEAD, WRISTS))
-        features, frames = zip(*(input_features(*v, dual=self.model.cfg.dual) for v in views), strict=True)
+        features, frames = zip(*(input_features(*v, dual=self.model.cfg.dual, integrated=self.model.cfg.integrated) for v in views), strict=True)
         out = self.model(torch.cat(features))
         results = []
         for i, (view, frame) in enumerate(zip(views, frames, strict=True)):

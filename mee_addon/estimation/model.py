@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from ..skeleton import SMPL_JOINTS
-from .features import BODY_JOINTS, END_EFFECTORS, FEATURES_PER_REP
+from .features import BODY_JOINTS, END_EFFECTORS, FEATURES_PER_REP, INTEGRATED_PER_REP
 
 EE_OUT = 3 * len(END_EFFECTORS)
 BODY_OUT = 3 + 6 * BODY_JOINTS + 2
@@ -42,10 +42,13 @@ class ModelConfig:
     #: lost sensor (a hidden value is mostly recoverable from its neighbours and the dual
     #: representation's twin). 0 in checkpoints made before it.
     input_dropout: float = 0.0
+    #: Whether the inputs carry each wrist's twice-integrated, detrended path
+    #: (``features.detrended_paths``). False in checkpoints made before it.
+    integrated: bool = False
 
     @property
     def input_dim(self) -> int:
-        return FEATURES_PER_REP * (2 if self.dual else 1)
+        return (FEATURES_PER_REP + (INTEGRATED_PER_REP if self.integrated else 0)) * (2 if self.dual else 1)
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)

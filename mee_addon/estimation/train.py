@@ -212,7 +212,7 @@ def simulate(batch: dict[str, torch.Tensor], cfg: ModelConfig, gen: torch.Genera
         wrist_rot, acc = _watch_errors(wrist_rot, acc, noise, gen)
         head_rot = head_rot @ _random_rotations((b, 1), noise.head_rot_error_deg, gen)
         head_pos = head_pos + torch.randn(head_pos.shape, generator=gen) * noise.head_pos_noise_m
-    features, frame = input_features(head_pos, head_rot, wrist_rot, acc, dual=cfg.dual)
+    features, frame = input_features(head_pos, head_rot, wrist_rot, acc, dual=cfg.dual, integrated=cfg.integrated)
     targets = targets_from_truth(frame, head_pos, pos, local, batch["contacts"])
     truth_local_pos = frame.to_local(pos - head_pos[:, :, None])
     return features, targets, truth_local_pos, offsets
@@ -356,7 +356,7 @@ def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Rec
                        augment: set[str] | None = None, dropout: float = DEFAULT_DROPOUT, weight_decay: float = Recipe.weight_decay,
                        velocity_weight: float = Recipe.velocity_weight, unseen_styles: tuple[str, ...] | None = None,
                        protocol_sessions: int = Recipe.protocol_sessions, input_dropout: float = 0.0,
-                       width: int = ModelConfig.width) -> dict:
+                       width: int = ModelConfig.width, integrated: bool = False) -> dict:
     """What ``python -m mee_addon train`` runs: the cached data, the split (dataset 1's
     ``unseen_styles`` held out, the fixed three by default), the recipe with the named
     augmentations (all of them by default)."""
@@ -366,7 +366,7 @@ def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Rec
     data = dataset.load(archive or dataset.DEFAULT_ARCHIVE)
     train_set, val_sets = data.split_validation(unseen_styles)
     cfg = ModelConfig(dual=dual, two_stage=two_stage, dropout=dropout, input_dropout=input_dropout,
-                      width=width, feedforward=2 * width)
+                      width=width, feedforward=2 * width, integrated=integrated)
     recipe = recipe_with(set(AUGMENT_PARTS) if augment is None else augment, steps=steps, seed=seed,
                          weight_decay=weight_decay, velocity_weight=velocity_weight, protocol_sessions=protocol_sessions)
     return train(train_set, val_sets, out, cfg, recipe, minutes, log=lambda m: print(m, flush=True))
