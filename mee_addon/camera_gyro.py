@@ -143,9 +143,14 @@ class GyroFit:
     bias: np.ndarray
     disagreement_deg: float
 
-    def rotation(self, gyro: TelemetryStream, start_s: float, end_s: float) -> np.ndarray:
-        """``gyro_rotation`` between two frame times, lag and bias removed."""
-        return gyro_rotation(gyro, start_s + self.lag_s, end_s + self.lag_s, self.bias)
+    def path(self, gyro: TelemetryStream, start_s: float, end_s: float) -> GyroPath:
+        """The orientation between two frame times, integrated once, lag and bias removed."""
+        return GyroPath(_lagged(gyro, self.lag_s), start_s, end_s, self.bias)
+
+
+def _lagged(gyro: TelemetryStream, lag_s: float) -> TelemetryStream:
+    """The gyro on the picture's clock: its reading at frame time t is the one at t + ``lag_s``."""
+    return dataclasses.replace(gyro, time_s=gyro.time_s - lag_s)
 
 
 def fit_gyro(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, anchor_s: float) -> GyroFit | None:
@@ -157,7 +162,7 @@ def fit_gyro(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, anchor_
         return None
 
     def fit_at_lag(lag: float) -> GyroFit | None:
-        shifted = dataclasses.replace(gyro, time_s=gyro.time_s - lag)
+        shifted = _lagged(gyro, lag)
         bias = gyro_bias(shifted, times, R_wc, anchor_s)
         off = gyro_disagreement_deg(shifted, times, R_wc, anchor_s, bias)
         return None if off is None else GyroFit(lag, bias, off)

@@ -80,7 +80,8 @@ def test_the_gyro_lag_and_bias_are_found_against_the_tracked_rotations(lag_ms):
     assert np.degrees(np.abs(fit.bias - bias)).max() < 0.05
     assert fit.disagreement_deg < 0.1
     # Carried 2 s on from a tracked frame, the rotation lands on the tracked one.
-    assert np.degrees(matrix_angle(tracked[0] @ fit.rotation(gyro, frames[0], frames[60]), tracked[60])) < 0.3
+    turn = fit.path(gyro, frames[0], frames[60]).between(frames[[0]], frames[[60]])[0]
+    assert np.degrees(matrix_angle(tracked[0] @ turn, tracked[60])) < 0.3
 
 
 def _followed(xy: np.ndarray, xyz: np.ndarray) -> tuple[_Points, np.ndarray]:

@@ -32,7 +32,7 @@ import numpy as np
 import pycolmap
 from scipy.spatial.transform import Rotation
 
-from ..camera_gyro import MAX_LAG_S, GyroFit, fit_gyro, gyro_covers
+from ..camera_gyro import MAX_LAG_S, GyroPath, fit_gyro, gyro_covers
 from ..capture.frame_telemetry import camera_imu
 from ..capture.video import TelemetryStream, iter_frames
 from ..rotations import matrix_angle
@@ -147,15 +147,14 @@ def _followed(prev: np.ndarray, cur: np.ndarray, points: _Points) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _GyroTurns:
-    """The camera's gyro carrying the rotation on from the last mapped frame, its lag and bias
-    fitted beside the span."""
+    """The camera's gyro carrying the rotation on from the last mapped frame: integrated once
+    over the plan's frames, its lag and bias fitted beside the span."""
 
-    gyro: TelemetryStream
-    fit: GyroFit
+    path: GyroPath
 
     def turned(self, R_cw: np.ndarray, from_s: float, to_s: float) -> np.ndarray:
         """The cam_from_world rotation at ``to_s`` of a camera turned ``R_cw`` at ``from_s``."""
-        return self.fit.rotation(self.gyro, from_s, to_s).T @ R_cw
+        return self.path.between(np.array([from_s]), np.array([to_s]))[0].T @ R_cw
 
 
 def _within(R_cw: np.ndarray, expected: np.ndarray, reach_deg: float) -> np.ndarray:
@@ -322,7 +321,7 @@ def _gyro_turns(gyro: TelemetryStream | None, reg: Registration, mapped: np.ndar
     if off > MAX_GYRO_DISAGREEMENT_DEG:
         return None, {**note, "reason": f"the gyro and the mapped frames beside the span turn {off:.2f}° apart in half "
                                         "a second (a picture stabilised in the camera, or a map already off there)"}
-    return _GyroTurns(gyro, fit), {**note, "gyro": True}
+    return _GyroTurns(fit.path(gyro, min(plan.order) / fps, max(plan.order) / fps)), {**note, "gyro": True}
 
 
 def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Registration, views: dict[int, KeyView],
