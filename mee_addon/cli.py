@@ -138,7 +138,7 @@ def _train(args: argparse.Namespace) -> dict:
     from .estimation.train import train_from_archive
 
     return train_from_archive(args.out, args.minutes, seed=args.seed, steps=args.steps, dual=not args.no_dual,
-                              two_stage=not args.single_stage, integrated=args.integrated, archive=args.data, threads=args.threads,
+                              two_stage=not args.single_stage, integrated=args.integrated, slam_head=args.slam_head, archive=args.data, threads=args.threads,
                               augment=None if args.augment is None else {p for p in args.augment.split(",") if p},
                               unseen_styles=None if args.unseen_styles is None else tuple(s for s in args.unseen_styles.split(",") if s),
                               **{k: v for k, v in (("dropout", args.dropout), ("weight_decay", args.weight_decay),
@@ -308,6 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--single-stage", action="store_true", help="ablation: no end-effector stage")
     p.add_argument("--integrated", action="store_true", help="also give the network each wrist's path over the window, "
                    "its acceleration integrated twice and detrended")
+    p.add_argument("--slam-head", action="store_true", help="train on a head that errs as camera tracking's does "
+                   "(noise, drift within a window, a height off), not only on the ideal head's 5 mm of noise")
     p.add_argument("--augment", default=None, metavar="PARTS",
                    help="ablation: only these augmentations, comma-separated from mirror, body, speed, watch, balance "
                         "('' for the first recipe's; default all)")

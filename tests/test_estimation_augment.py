@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from mee_addon.estimation.mirror import MIRROR, reflect_rotations
-from mee_addon.estimation.train import SensorNoise, _dropouts, _watch_errors, recipe_with
+from mee_addon.estimation.train import SensorNoise, _dropouts, _tracking_errors, _watch_errors, recipe_with
 from mee_addon.estimation.windows import MARGIN, SEGMENTS, MotionAugment, WindowSource, body_scales
 from mee_addon.skeleton import SMPL_JOINTS
 
@@ -130,6 +130,19 @@ def test_a_dropped_run_of_samples_repeats_the_last_one():
     assert abs(float(dropped.float().mean()) - 0.5) < 0.05
     assert int(repeats.max()) <= 10 and int(repeats[dropped].min()) >= 1
     assert (torch.diff(frames, dim=1) >= 0).all()  # never from the future
+
+
+def test_a_slam_like_head_drifts_across_a_window_and_stands_off_the_floor():
+    gen = torch.Generator().manual_seed(5)
+    assert not _tracking_errors(torch.Size((50, 40, 3)), SensorNoise(), gen).any()  # off by default
+    err = _tracking_errors(torch.Size((4000, 40, 3)), SensorNoise().slam_head(), gen)
+    across = 100 * (err[:, -1, :2] - err[:, 0, :2]).norm(dim=-1)  # cm, first frame to last
+    assert 3.0 < float(across.median()) < 5.0  # the 1.3-5.9 cm tracking drifts within a window
+    height = 100 * err[:, :, 2].mean(1).abs()
+    assert 2.5 < float(height.median()) < 4.5
+    steps = 100 * torch.diff(err, dim=1).norm(dim=-1)
+    assert 0.3 < float(steps.median()) < 1.5  # frame-to-frame noise of up to 1.3 cm
+    assert float(err[:, :, :2].mean(1).abs().max()) < 0.02  # no horizontal offset: drift through the centre
 
 
 def test_an_unknown_augmentation_is_named():

@@ -17,7 +17,7 @@ import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -60,11 +60,24 @@ class SensorNoise:
     dropout_frames: tuple[int, int] = (2, 10)
     head_rot_error_deg: float = 1.0  # per window
     head_pos_noise_m: float = 0.005  # per frame
+    #: Camera tracking's own errors, off unless ``slam_head``: per window a white noise of up to
+    #: this (uniform), a drift at a constant velocity (horizontal, vertical; standard deviations
+    #: per axis) and a height off by a constant.
+    head_pos_noise_max_m: float = 0.0
+    head_drift_m_s: tuple[float, float] = (0.0, 0.0)
+    head_height_error_m: float = 0.0
 
     @classmethod
     def ideal_watches(cls) -> SensorNoise:
         """The first recipe's: constant calibration errors and white noise, nothing that drifts or drops."""
         return cls(3.0, 2.0, 0.0, 0.0, 0.5, 0.0, 0.1, 0.0, (2, 10), 1.0, 0.005)
+
+    def slam_head(self) -> SensorNoise:
+        """These watches with a head as camera tracking gives it on the synthetic takes
+        (docs/camera-tracking.md, weights README *What the pipeline's figure is made of*): white
+        noise 0.2-1.3 cm a frame, 1.3-5.9 cm of drift across the floor within a window, heights
+        4-10 cm off over a performance. The ideal head's 5 mm noise stays under them."""
+        return replace(self, head_pos_noise_max_m=0.013, head_drift_m_s=(0.025, 0.01), head_height_error_m=0.05)
 
 
 #: The velocity term was 0.5 in the first recipe; 2.0 (with the regularisation below) gave the
@@ -173,6 +186,18 @@ def _watch_errors(wrist_rot: torch.Tensor, acc: torch.Tensor, noise: SensorNoise
     return _dropouts(wrist_rot, acc, noise, gen)
 
 
+def _tracking_errors(shape: torch.Size, noise: SensorNoise, gen: torch.Generator) -> torch.Tensor:
+    """Per window (B, W, 3): a white noise of its own size, a drift through the window's centre
+    and a height offset, as camera tracking errs. A constant horizontal offset is left out: the
+    window frame is centred on the head, so it would change nothing."""
+    b, w = shape[:2]
+    seconds = (torch.arange(w) - (w - 1) / 2) / FPS
+    white = torch.randn(shape, generator=gen) * torch.rand((b, 1, 1), generator=gen) * noise.head_pos_noise_max_m
+    drift = torch.randn((b, 1, 3), generator=gen) * torch.tensor([noise.head_drift_m_s[0]] * 2 + [noise.head_drift_m_s[1]])
+    height = torch.randn((b, 1, 1), generator=gen) * noise.head_height_error_m * torch.tensor([0.0, 0.0, 1.0])
+    return white + drift * seconds[:, None] + height
+
+
 def _dropouts(wrist_rot: torch.Tensor, acc: torch.Tensor, noise: SensorNoise, gen: torch.Generator):
     """Per watch, maybe one run of samples repeating the last one before it."""
     b, w = acc.shape[:2]
@@ -212,6 +237,7 @@ def simulate(batch: dict[str, torch.Tensor], cfg: ModelConfig, gen: torch.Genera
         wrist_rot, acc = _watch_errors(wrist_rot, acc, noise, gen)
         head_rot = head_rot @ _random_rotations((b, 1), noise.head_rot_error_deg, gen)
         head_pos = head_pos + torch.randn(head_pos.shape, generator=gen) * noise.head_pos_noise_m
+        head_pos = head_pos + _tracking_errors(head_pos.shape, noise, gen)
     features, frame = input_features(head_pos, head_rot, wrist_rot, acc, dual=cfg.dual, integrated=cfg.integrated)
     targets = targets_from_truth(frame, head_pos, pos, local, batch["contacts"])
     truth_local_pos = frame.to_local(pos - head_pos[:, :, None])
@@ -356,7 +382,8 @@ def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Rec
                        augment: set[str] | None = None, dropout: float = DEFAULT_DROPOUT, weight_decay: float = Recipe.weight_decay,
                        velocity_weight: float = Recipe.velocity_weight, unseen_styles: tuple[str, ...] | None = None,
                        protocol_sessions: int = Recipe.protocol_sessions, input_dropout: float = 0.0,
-                       width: int = ModelConfig.width, integrated: bool = False) -> dict:
+                       width: int = ModelConfig.width, integrated: bool = False,
+                       slam_head: bool = False) -> dict:
     """What ``python -m mee_addon train`` runs: the cached data, the split (dataset 1's
     ``unseen_styles`` held out, the fixed three by default), the recipe with the named
     augmentations (all of them by default)."""
@@ -369,6 +396,8 @@ def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Rec
                       width=width, feedforward=2 * width, integrated=integrated)
     recipe = recipe_with(set(AUGMENT_PARTS) if augment is None else augment, steps=steps, seed=seed,
                          weight_decay=weight_decay, velocity_weight=velocity_weight, protocol_sessions=protocol_sessions)
+    if slam_head:
+        recipe = replace(recipe, sensors=recipe.sensors.slam_head())
     return train(train_set, val_sets, out, cfg, recipe, minutes, log=lambda m: print(m, flush=True))
 
 
