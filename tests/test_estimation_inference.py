@@ -17,6 +17,7 @@ from mee_addon.errors import InputError
 from mee_addon.estimation import dataset
 from mee_addon.estimation.checkpoint import DEFAULT_WEIGHTS, load_checkpoint, save_checkpoint
 from mee_addon.estimation.evaluate import evaluate_motion
+from mee_addon.estimation.foot_lock import LEGS
 from mee_addon.estimation.infer import Estimator, window_starts, window_weights
 from mee_addon.estimation.inputs import from_motion
 from mee_addon.estimation.metrics import motion_metrics
@@ -40,6 +41,7 @@ BOUNDS = {
     "dataset-2_walk-turn-left_active_005.bvh": {"mpjpe_cm": 4.0, "rmpjpe_cm": 4.0, "root_pe_cm": 2.5, "mpjve_cms": 38.0, "contacts": 0.85},
     "dataset-1_walk_happy_002.bvh": {"mpjpe_cm": 7.5, "rmpjpe_cm": 7.0, "root_pe_cm": 4.0, "mpjve_cms": 65.0, "contacts": 0.72},
 }
+TOES = [leg[3] for leg in LEGS]
 
 
 @pytest.fixture(scope="module")
@@ -252,3 +254,21 @@ def test_a_take_at_another_frame_rate_is_estimated_on_its_own_frames(tmp_path, v
     # Measured: within 0.02 cm of the same take filmed at 30 fps, at all three rates.
     assert abs(metrics["mpjpe_cm"] - estimated_at_30["mpjpe_cm"]) < 0.2
     assert abs(metrics["root_pe_cm"] - estimated_at_30["root_pe_cm"]) < 0.2
+
+
+@pytest.mark.parametrize("clip", sorted(BOUNDS))
+def test_the_estimate_s_planted_feet_stand_still_where_the_performer_s_did(estimator, validation_motions, clip):
+    """F_est's stance feet slide 14-20 cm/s on these walks where the performer's toes stood still;
+    the motion a take gets holds them (``foot_lock``) at no cost in position error."""
+    motion = validation_motions[clip]
+    estimate = estimator.estimate(from_motion(motion))
+    toes = motion.joint_positions()[:, TOES, :2]
+    still = np.linalg.norm(np.diff(toes, axis=0), axis=-1) * motion.fps < 0.1  # (T-1, 2)
+    slides, errors = {}, {}
+    for locked in (False, True):
+        predicted = estimate.motion(motion.skeleton, motion.fps, feet_locked=locked).joint_positions()
+        speed = np.linalg.norm(np.diff(predicted[:, TOES, :2], axis=0), axis=-1) * motion.fps
+        slides[locked] = float(np.median(speed[still]))
+        errors[locked] = motion_metrics(predicted, motion.joint_positions(), motion.fps)["mpjpe_cm"]
+    assert slides[False] > 0.1 and slides[True] < 0.02
+    assert errors[True] < errors[False] + 0.2

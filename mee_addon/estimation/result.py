@@ -9,6 +9,7 @@ import numpy as np
 from .. import rotations as rot
 from ..motion import Motion
 from ..skeleton import Skeleton
+from .foot_lock import lock_feet
 
 
 @dataclass(frozen=True)
@@ -19,10 +20,12 @@ class Estimate:
     rotations: np.ndarray  # (T, 22, 3, 3) local rotations, the root's in the world
     contact_prob: np.ndarray  # (T, 2) left, right foot
 
-    def motion(self, skeleton: Skeleton, fps: float) -> Motion:
-        """As a ``Motion`` on ``skeleton``; joints F_est does not predict (the hands) keep their rest pose."""
+    def motion(self, skeleton: Skeleton, fps: float, feet_locked: bool = True) -> Motion:
+        """As a ``Motion`` on ``skeleton``; joints F_est does not predict (the hands) keep their rest
+        pose. ``feet_locked``: each foot held still where F_est says it is planted (``foot_lock``)."""
         frames = len(self.root)
         quats = np.zeros((frames, skeleton.num_joints, 4))
         quats[..., 3] = 1.0
         quats[:, : self.rotations.shape[1]] = rot.matrix_to_quat(self.rotations)
-        return Motion(skeleton, fps, self.root, rot.quat_continuous(quats))
+        motion = Motion(skeleton, fps, self.root, rot.quat_continuous(quats))
+        return lock_feet(motion, self.contact_prob) if feet_locked else motion

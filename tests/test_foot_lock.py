@@ -1,0 +1,93 @@
+"""Planted feet held still (``estimation.foot_lock``), on a recorded walk made to slide."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import BANDAI_DIR
+
+from mee_addon.bvh import read_bvh
+from mee_addon.estimation import dataset
+from mee_addon.estimation.foot_lock import LEGS, MAX_SHIFT_M, lock_feet, planted_runs
+from mee_addon.motion import resample_motion
+from mee_addon.retarget import retarget
+
+TOES = [leg[3] for leg in LEGS]
+LEG_JOINTS = {j for leg in LEGS for j in leg[1:]}
+
+
+@pytest.fixture(scope="module")
+def walk():
+    return resample_motion(retarget(read_bvh(BANDAI_DIR / "dataset-1_walk_happy_002.bvh")), dataset.FPS)
+
+
+def _sliding(motion, amplitude_m: float = 0.06, hz: float = 0.8):
+    """The walk with its whole body swaying sideways and forwards, as F_est's errors move it: the
+    stance feet slide up to 2 pi f A (30 cm/s) where the performer's stood still."""
+    t = np.arange(motion.num_frames) / motion.fps
+    sway = amplitude_m * np.stack([np.sin(2 * np.pi * hz * t), np.cos(2 * np.pi * hz * 1.3 * t), 0 * t], axis=-1)
+    return replace(motion, root_translation=motion.root_translation + sway)
+
+
+def _still_toes(motion) -> np.ndarray:
+    """(T, 2) frames where the performer's toes stand still (under 10 cm/s across the floor)."""
+    toes = motion.joint_positions()[:, TOES, :2]
+    speed = np.linalg.norm(np.diff(toes, axis=0, prepend=toes[:1]), axis=-1) * motion.fps
+    return speed < 0.1
+
+
+def _stance_speed(positions: np.ndarray, planted: np.ndarray, fps: float) -> np.ndarray:
+    """Horizontal toe speed (m/s) over frames inside planted runs, both feet."""
+    speeds = []
+    for side, toe in enumerate(TOES):
+        v = np.linalg.norm(np.diff(positions[:, toe, :2], axis=0), axis=-1) * fps
+        for a, b in planted_runs(planted[:, side], 3):
+            speeds.append(v[a:b])
+    return np.concatenate(speeds)
+
+
+def test_a_sliding_walk_s_planted_toes_stand_still_and_nothing_above_the_hips_moves(walk):
+    planted = _still_toes(walk)
+    slid = _sliding(walk)
+    locked = lock_feet(slid, planted.astype(float))
+    before, after = slid.joint_positions(), locked.joint_positions()
+    truth = np.median(_stance_speed(walk.joint_positions(), planted, walk.fps))
+    assert np.median(_stance_speed(before, planted, walk.fps)) > 0.1 > 3 * truth
+    assert np.median(_stance_speed(after, planted, walk.fps)) < max(truth, 0.02)
+    upper = [j for j in range(before.shape[1]) if j not in LEG_JOINTS]
+    assert np.allclose(after[:, upper], before[:, upper], atol=1e-9)  # the head stays where tracking put it
+    toes = np.array(TOES)
+    lift = np.abs(after[:, toes, 2] - before[:, toes, 2])
+    # The slide is horizontal; only where the shift asks more of a straight leg than it has does a foot rise.
+    assert np.median(lift) < 0.001 and lift.max() < 0.03
+    assert np.abs(after[:, toes, :2] - before[:, toes, :2]).max() <= MAX_SHIFT_M + 0.01
+
+
+def test_the_swinging_foot_carries_the_shift_without_a_jump(walk):
+    planted = dataset.contact_labels(walk.joint_positions(), walk.fps)  # as F_est learned them: heel strike to toe-off
+    slid = _sliding(walk)
+    before, after = slid.joint_positions(), lock_feet(slid, planted.astype(float)).joint_positions()
+    step_before = np.linalg.norm(np.diff(before[:, TOES], axis=0), axis=-1)
+    step_after = np.linalg.norm(np.diff(after[:, TOES], axis=0), axis=-1)
+    assert step_after.max() < step_before.max() + 0.02  # no frame where a foot leaps to its new place
+    accel = np.linalg.norm(np.diff(after[:, TOES], n=2, axis=0), axis=-1)
+    assert accel.max() < 2 * np.linalg.norm(np.diff(walk.joint_positions()[:, TOES], n=2, axis=0), axis=-1).max()
+
+
+def test_a_foot_never_planted_and_a_motion_without_contacts_are_left_as_they_are(walk):
+    assert np.allclose(lock_feet(walk, np.zeros((walk.num_frames, 2))).local_rotations, walk.local_rotations, atol=1e-12)
+    one_frame = np.zeros((walk.num_frames, 2))
+    one_frame[100:102, 0] = 1.0  # two frames: a foot passing the floor
+    assert np.allclose(lock_feet(walk, one_frame).joint_positions(), walk.joint_positions(), atol=1e-9)
+
+
+def test_a_foot_planted_far_from_where_the_leg_can_reach_keeps_a_whole_leg(walk):
+    """Contacts F_est got wrong (a foot planted while the body runs off) cannot pull a leg apart."""
+    runaway = replace(walk, root_translation=walk.root_translation + np.linspace(0, 1, walk.num_frames)[:, None] * [3.0, 0, 0])
+    locked = lock_feet(runaway, np.ones((walk.num_frames, 2)))
+    pos = locked.joint_positions()
+    assert np.isfinite(pos).all()
+    hip, knee, ankle = LEGS[0][:3]
+    thigh = np.linalg.norm(pos[:, knee] - pos[:, hip], axis=-1)
+    assert np.allclose(thigh, np.linalg.norm(walk.skeleton.offsets[knee]), atol=1e-6)
+    assert np.abs(pos[:, ankle, :2] - runaway.joint_positions()[:, ankle, :2]).max() <= MAX_SHIFT_M + 0.01
