@@ -134,9 +134,10 @@ def quat_continuous(q: np.ndarray, axis: int = 0) -> np.ndarray:
     rotation curve jumps through 360 degrees between keys.
     """
     q = np.moveaxis(np.array(q, dtype=np.float64), axis, 0)
-    for i in range(1, len(q)):
-        flip = np.sum(q[i] * q[i - 1], axis=-1) < 0
-        q[i][flip] *= -1
+    if len(q) > 1:
+        # Flipping q[i-1] flips its dot product with q[i]: the signs compound along the axis.
+        signs = np.where(np.sum(q[1:] * q[:-1], axis=-1) < 0, -1.0, 1.0)
+        q[1:] *= np.cumprod(signs, axis=0)[..., None]
     return np.moveaxis(q, 0, axis)
 
 

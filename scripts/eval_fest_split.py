@@ -1,7 +1,7 @@
 """F_est on both validation sets, ground-truth head: markdown tables of the metrics.
 
 Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--smooth S ...] [--mirror 0|1 ...]
-                                         [--lock-feet 0|1 ...] [--other-body] [--mirrored]
+                                         [--reach 0|1 ...] [--lock-feet 0|1 ...] [--other-body] [--mirrored]
                                          [--archive FILE] [--out TABLE.md] [--json]
 Reads the validation clips straight from the archive (the fixed split of
 ``mee_addon.estimation.dataset``: unseen styles, then other takes of seen styles), synthesises
@@ -9,7 +9,8 @@ their sensors, estimates each clip as one take and scores it over every frame. M
 frames of each set. ``--overlap`` scores each model with that many windows blended per frame,
 ``--smooth`` with its output smoothed over that many frames (a Gaussian's standard deviation),
 ``--mirror`` with (1) or without (0) its mirror image averaged in (default: as the estimate stage),
-``--lock-feet`` with (1, as a take's motion) or without (0) its planted feet held (``foot_lock``);
+``--reach`` with (1, as a take's motion) or without (0) its limbs moved towards F_ee's ends
+(``end_effectors``), ``--lock-feet`` with (1) or without (0) its planted feet held (``foot_lock``);
 ``--other-body`` also scores the unseen styles performed by a body unlike the archive's
 performer (``OTHER_BODY``: taller, longer legs, shorter arms), the clips' own rotations on it;
 ``--mirrored`` performed left-handed, as their mirror images (``estimation.mirror``).
@@ -85,6 +86,8 @@ def main() -> int:
     parser.add_argument("--mirror", nargs="+", type=int, choices=(0, 1), default=None,
                         help="1: also estimate the mirror image and average the two, 0: not (default: as the "
                              "estimate stage does, where the weights allow)")
+    parser.add_argument("--reach", nargs="+", type=int, choices=(0, 1), default=[1],
+                        help="1: limbs moved towards F_ee's wrists and ankles, as in a take's motion (default); 0: not")
     parser.add_argument("--lock-feet", nargs="+", type=int, choices=(0, 1), default=[1],
                         help="1: planted feet held still, as in a take's motion (default); 0: F_est's output as it is")
     parser.add_argument("--other-body", action="store_true", help="also score the unseen styles on another body")
@@ -100,10 +103,11 @@ def main() -> int:
     estimators = {", ".join([label] + ([f"overlap {o}"] if len(args.overlap) > 1 else [])
                             + ([f"smooth {s:g}"] if len(args.smooth) > 1 else [])
                             + ([f"mirror {int(m)}"] if len(mirrors) > 1 else [])
+                            + ([f"limbs reach {r}"] if len(args.reach) > 1 else [])
                             + ([f"feet held {lock}"] if len(args.lock_feet) > 1 else [])):
-                  (Estimator(path, overlap=o, smooth_frames=s, mirror=m), bool(lock))
+                  (Estimator(path, overlap=o, smooth_frames=s, mirror=m), bool(r), bool(lock))
                   for label, path in models.items() for o in args.overlap for s in args.smooth for m in mirrors
-                  for lock in args.lock_feet}
+                  for r in args.reach for lock in args.lock_feet}
     first = next(iter(estimators))
     first_model = estimators[first][0].model
     twists = first_model.mirror_twists
@@ -131,8 +135,8 @@ def main() -> int:
             content = re.search(r"dataset-[12]_(.+?)_", Path(member.name).name).group(1)
             style = re.search(r"_([^_]+)_\d+\.bvh$", member.name).group(1)
             for name, clip in variants.items():
-                for label, (estimator, locked) in estimators.items():
-                    metrics = evaluate_motion(estimator, clip, locked)
+                for label, (estimator, reach, locked) in estimators.items():
+                    metrics = evaluate_motion(estimator, clip, reach, locked)
                     rows[name][label].append(metrics)
                     if name == "unseen_styles":
                         per_style[style][label].append(metrics)

@@ -272,3 +272,17 @@ def test_the_estimate_s_planted_feet_stand_still_where_the_performer_s_did(estim
         errors[locked] = motion_metrics(predicted, motion.joint_positions(), motion.fps)["mpjpe_cm"]
     assert slides[False] > 0.1 and slides[True] < 0.02
     assert errors[True] < errors[False] + 0.2
+
+
+@pytest.mark.parametrize("clip", sorted(BOUNDS))
+def test_the_limbs_reach_f_ee_s_wrists_and_ankles_closer_to_the_performer_s(estimator, validation_motions, clip):
+    """F_ee's wrists are closer to the truth than where the body's rotations put them (6.8 against
+    9.1 cm on the unseen styles): the motion a take gets has its limbs reach them."""
+    motion = validation_motions[clip]
+    estimate = estimator.estimate(from_motion(motion))
+    assert estimate.end_effectors is not None and estimate.end_effectors.shape == (motion.num_frames, 4, 3)
+    own, reaching = (motion_metrics(estimate.motion(motion.skeleton, motion.fps, limbs_reach=r).joint_positions(),
+                                    motion.joint_positions(), motion.fps) for r in (False, True))
+    assert reaching["wrist_pe_cm"] < 0.85 * own["wrist_pe_cm"]
+    assert reaching["mpjpe_cm"] < own["mpjpe_cm"] - 0.2
+    assert reaching["mpjve_cms"] < own["mpjve_cms"] + 0.5

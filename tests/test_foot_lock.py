@@ -63,15 +63,40 @@ def test_a_sliding_walk_s_planted_toes_stand_still_and_nothing_above_the_hips_mo
     assert np.abs(after[:, toes, :2] - before[:, toes, :2]).max() <= MAX_SHIFT_M + 0.01
 
 
-def test_the_swinging_foot_carries_the_shift_without_a_jump(walk):
+def _knee_angles(positions: np.ndarray) -> np.ndarray:
+    """(T, 2) each knee's bend, degrees: the angle between thigh and shin."""
+    angles = []
+    for hip, knee, ankle, _ in LEGS:
+        thigh, shin = positions[:, knee] - positions[:, hip], positions[:, ankle] - positions[:, knee]
+        cos = np.sum(thigh * shin, axis=-1) / np.linalg.norm(thigh, axis=-1) / np.linalg.norm(shin, axis=-1)
+        angles.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+    return np.stack(angles, axis=-1)
+
+
+def test_the_swinging_foot_carries_the_shift_without_a_jump_and_the_knees_bend_smoothly(walk):
     planted = dataset.contact_labels(walk.joint_positions(), walk.fps)  # as F_est learned them: heel strike to toe-off
     slid = _sliding(walk)
     before, after = slid.joint_positions(), lock_feet(slid, planted.astype(float)).joint_positions()
+    assert np.abs(after[:, TOES, :2] - before[:, TOES, :2]).max() > 0.05  # the feet were moved
     step_before = np.linalg.norm(np.diff(before[:, TOES], axis=0), axis=-1)
     step_after = np.linalg.norm(np.diff(after[:, TOES], axis=0), axis=-1)
     assert step_after.max() < step_before.max() + 0.02  # no frame where a foot leaps to its new place
     accel = np.linalg.norm(np.diff(after[:, TOES], n=2, axis=0), axis=-1)
     assert accel.max() < 2 * np.linalg.norm(np.diff(walk.joint_positions()[:, TOES], n=2, axis=0), axis=-1).max()
+    bend_before, bend_after = _knee_angles(before), _knee_angles(after)
+    assert np.abs(np.diff(bend_after, axis=0)).max() < np.abs(np.diff(bend_before, axis=0)).max() + 5.0  # no snap
+    assert np.abs(bend_after - bend_before).max() < 30.0
+
+
+def test_a_frame_f_est_doubts_inside_a_stance_does_not_make_the_foot_step(walk):
+    planted = _still_toes(walk).astype(float)
+    doubted = planted.copy()
+    for a, b in planted_runs(planted[:, 0] > 0.5, 5):
+        doubted[(a + b) // 2, 0] = 0.3  # one frame in the middle of each left stance
+    slid = _sliding(walk)
+    clean, with_doubt = (lock_feet(slid, p).joint_positions() for p in (planted, doubted))
+    assert np.median(_stance_speed(with_doubt, planted > 0.5, walk.fps)) < 0.02
+    assert np.abs(with_doubt[:, TOES[0], :2] - clean[:, TOES[0], :2]).max() < 0.005
 
 
 def test_a_foot_never_planted_and_a_motion_without_contacts_are_left_as_they_are(walk):
@@ -85,9 +110,8 @@ def test_a_foot_planted_far_from_where_the_leg_can_reach_keeps_a_whole_leg(walk)
     """Contacts F_est got wrong (a foot planted while the body runs off) cannot pull a leg apart."""
     runaway = replace(walk, root_translation=walk.root_translation + np.linspace(0, 1, walk.num_frames)[:, None] * [3.0, 0, 0])
     locked = lock_feet(runaway, np.ones((walk.num_frames, 2)))
-    pos = locked.joint_positions()
+    pos, before = locked.joint_positions(), runaway.joint_positions()
     assert np.isfinite(pos).all()
-    hip, knee, ankle = LEGS[0][:3]
-    thigh = np.linalg.norm(pos[:, knee] - pos[:, hip], axis=-1)
-    assert np.allclose(thigh, np.linalg.norm(walk.skeleton.offsets[knee]), atol=1e-6)
-    assert np.abs(pos[:, ankle, :2] - runaway.joint_positions()[:, ankle, :2]).max() <= MAX_SHIFT_M + 0.01
+    ankles = [leg[2] for leg in LEGS]
+    moved = np.linalg.norm(pos[:, ankles, :2] - before[:, ankles, :2], axis=-1)
+    assert 0.05 < moved.max() <= MAX_SHIFT_M + 0.01  # held back, but only so far

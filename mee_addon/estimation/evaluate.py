@@ -20,13 +20,13 @@ def clip_motion(bvh: str | os.PathLike) -> Motion:
     return resample_motion(retarget(read_bvh(bvh)), FPS)
 
 
-def evaluate_motion(estimator: Estimator, motion: Motion, feet_locked: bool = True) -> dict:
-    """Metrics of F_est on a motion's ideal sensors (ground-truth head), over every frame, its
-    planted feet held as a take's are (``feet_locked``)."""
+def evaluate_motion(estimator: Estimator, motion: Motion, limbs_reach: bool = True, feet_locked: bool = True) -> dict:
+    """Metrics of F_est on a motion's ideal sensors (ground-truth head), over every frame, made
+    into a motion as a take's is (``Estimate.motion``)."""
     start = time.perf_counter()
     estimate = estimator.estimate(from_motion(motion))
     seconds = time.perf_counter() - start
-    predicted = estimate.motion(motion.skeleton, motion.fps, feet_locked).joint_positions()
+    predicted = estimate.motion(motion.skeleton, motion.fps, limbs_reach, feet_locked).joint_positions()
     return {**motion_metrics(predicted, motion.joint_positions(), motion.fps), "seconds": {"estimate": round(seconds, 4)}}
 
 

@@ -55,5 +55,6 @@ def to_video_frames(estimate: Estimate, floor: np.ndarray, model_times: np.ndarr
     if len(model_times) == len(times) and np.array_equal(model_times, times):
         return estimate, floor
     at = Interpolation.between(model_times, times)
-    resampled = Estimate(at.linear(estimate.root), at.slerp_matrices(estimate.rotations), at.linear(estimate.contact_prob))
+    ends = None if estimate.end_effectors is None else at.linear(estimate.end_effectors)
+    resampled = Estimate(at.linear(estimate.root), at.slerp_matrices(estimate.rotations), at.linear(estimate.contact_prob), ends)
     return resampled, at.linear(floor)

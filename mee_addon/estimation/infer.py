@@ -33,9 +33,9 @@ from ..motion import Motion
 from ..skeleton import SMPL_JOINTS, SMPL_PARENTS, Skeleton
 from .checkpoint import DEFAULT_WEIGHTS, load_checkpoint
 from .dataset import FPS, WRISTS
-from .features import BODY_JOINTS, HEAD, decode_world, input_features
+from .features import BODY_JOINTS, END_EFFECTORS, HEAD, decode_world, input_features
 from .inputs import SensorInputs
-from .mirror import mirror_sensors, unmirror_estimate
+from .mirror import mirror_sensors, unmirror_ends, unmirror_estimate
 from .result import Estimate
 
 #: Windows blended per frame. Four (a window every 10 frames) against two: on the validation
@@ -120,12 +120,13 @@ class Estimator:
         root = torch.zeros(frames, 3)
         sixd = torch.zeros(frames, BODY_JOINTS, 6)
         logits = torch.zeros(frames, 2)
+        ends = torch.zeros(frames, len(END_EFFECTORS), 3)
         total = torch.zeros(frames)
         arrays = [torch.from_numpy(np.asarray(a, dtype=np.float32)) for a in (head_pos, inputs.head_rot, inputs.wrist_rot, inputs.wrist_acc)]
         per_batch = BATCH_WINDOWS // (2 if self.mirror else 1)  # the mirror images ride in the same batch
         for chunk in np.array_split(np.arange(len(starts)), max(1, int(np.ceil(len(starts) / per_batch)))):
             idx = torch.from_numpy(index[chunk])
-            w_root, w_sixd, w_logits = self._windows(*(a[idx] for a in arrays))
+            w_root, w_sixd, w_logits, w_ends = self._windows(*(a[idx] for a in arrays))
             # Only frames inside the sequence count; the held frames before and after do not.
             frame_of = starts[chunk][:, None] + np.arange(window)
             inside = torch.from_numpy((frame_of >= 0) & (frame_of < frames))
@@ -134,21 +135,25 @@ class Estimator:
             root.index_add_(0, targets, w[:, None] * w_root[inside])
             sixd.index_add_(0, targets, w[:, None, None] * w_sixd[inside])
             logits.index_add_(0, targets, w[:, None] * w_logits[inside])
+            ends.index_add_(0, targets, w[:, None, None] * w_ends[inside])
             total.index_add_(0, targets, w)
         root = (root / total[:, None]).double().numpy()
+        ends = (ends / total[:, None, None]).double().numpy()
         root[:, 2] += floor  # before smoothing: heights above a floor that steps jump, the world's do not
+        ends[..., 2] += floor[:, None]
         sixd = (sixd / total[:, None, None]).double().numpy()
         if self.smooth_frames > 0:
-            root, sixd = (gaussian_filter1d(a, self.smooth_frames, axis=0, mode="nearest", truncate=SMOOTH_TRUNCATE)
-                          for a in (root, sixd))
+            root, sixd, ends = (gaussian_filter1d(a, self.smooth_frames, axis=0, mode="nearest", truncate=SMOOTH_TRUNCATE)
+                                for a in (root, sixd, ends))
         rotations = rt.sixd_to_matrix(torch.from_numpy(sixd)).numpy()
         contact = torch.sigmoid(logits / total[:, None]).double().numpy()
-        return Estimate(root, rotations, contact)
+        return Estimate(root, rotations, contact, ends if self.model.cfg.two_stage else None)
 
     def _windows(self, head_pos: torch.Tensor, head_rot: torch.Tensor, wrist_rot: torch.Tensor,
-                 wrist_acc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                 wrist_acc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Per window (B, W, ...): world root, the local rotations in 6D (the root's in world
-        axes) and contact logits; with ``mirror``, the mean of the take's and its mirror image's."""
+        axes), contact logits and F_ee's ends in the world (zeros for a single-stage model); with
+        ``mirror``, the mean of the take's and its mirror image's."""
         views = [(head_pos, head_rot, wrist_rot, wrist_acc)]
         twists = self.model.mirror_twists
         if self.mirror:
@@ -160,9 +165,12 @@ class Estimator:
             part = slice(i * len(head_pos), (i + 1) * len(head_pos))
             w_root, w_rot = decode_world(frame, view[0], out["root"][part], rt.sixd_to_matrix(out["rot6d"][part]))
             w_logits = out["contact_logits"][part]
+            w_ends = (view[0][:, :, None] + frame.to_world(out["end_effectors"][part]) if "end_effectors" in out
+                      else torch.zeros(w_root.shape[:2] + (len(END_EFFECTORS), 3)))
             if i:
                 w_root, w_rot, w_logits = unmirror_estimate(w_root, w_rot, w_logits, twists)
-            results.append((w_root, rt.matrix_to_6d(w_rot), w_logits))
+                w_ends = unmirror_ends(w_ends)
+            results.append((w_root, rt.matrix_to_6d(w_rot), w_logits, w_ends))
         return tuple(torch.stack(r).mean(0) for r in zip(*results, strict=True))
 
 

@@ -135,6 +135,12 @@ def unmirror_estimate(root: torch.Tensor, local: torch.Tensor, contact_logits: t
     return mirror_vectors(root), back[..., MIRROR[:joints], :, :], contact_logits.flip(-1)
 
 
+def unmirror_ends(ends: torch.Tensor) -> torch.Tensor:
+    """F_ee's ends of the mirror image ((..., 4, 3) world, ``features.END_EFFECTORS``' order:
+    left and right wrists, left and right ankles) brought back to the performer."""
+    return mirror_vectors(ends)[..., [1, 0, 3, 2], :]
+
+
 def mirror_motion(motion: Motion, twists: torch.Tensor) -> Motion:
     """A whole motion's mirror image on the SMPL-like skeleton: the same performance done
     left-handed, each joint's rotation in the rig's convention."""

@@ -9,6 +9,7 @@ import numpy as np
 from .. import rotations as rot
 from ..motion import Motion
 from ..skeleton import Skeleton
+from .end_effectors import reach_end_effectors
 from .foot_lock import lock_feet
 
 
@@ -19,13 +20,18 @@ class Estimate:
     root: np.ndarray  # (T, 3)
     rotations: np.ndarray  # (T, 22, 3, 3) local rotations, the root's in the world
     contact_prob: np.ndarray  # (T, 2) left, right foot
+    end_effectors: np.ndarray | None = None  # (T, 4, 3) F_ee's wrists and ankles in the world
 
-    def motion(self, skeleton: Skeleton, fps: float, feet_locked: bool = True) -> Motion:
+    def motion(self, skeleton: Skeleton, fps: float, limbs_reach: bool = True, feet_locked: bool = True) -> Motion:
         """As a ``Motion`` on ``skeleton``; joints F_est does not predict (the hands) keep their rest
-        pose. ``feet_locked``: each foot held still where F_est says it is planted (``foot_lock``)."""
+        pose. ``limbs_reach``: arms and legs moved towards F_ee's wrists and ankles
+        (``end_effectors``); ``feet_locked``: then each foot held still where F_est says it is
+        planted (``foot_lock``)."""
         frames = len(self.root)
         quats = np.zeros((frames, skeleton.num_joints, 4))
         quats[..., 3] = 1.0
         quats[:, : self.rotations.shape[1]] = rot.matrix_to_quat(self.rotations)
         motion = Motion(skeleton, fps, self.root, rot.quat_continuous(quats))
+        if limbs_reach and self.end_effectors is not None:
+            motion = reach_end_effectors(motion, self.end_effectors)
         return lock_feet(motion, self.contact_prob) if feet_locked else motion

@@ -13,7 +13,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from ..estimation.foot_lock import lock_feet
 from ..keypoints.head_view import read_head_view
 from ..keypoints.schema import read_keypoints
 from ..motion_io import load_motion, save_motion
@@ -51,8 +50,7 @@ def run(run: StageRun) -> dict:
     if result.summary["diverged_windows"]:
         run.warn(f"{len(result.summary['diverged_windows'])} window(s) did not converge and keep the estimate "
                  f"(first frames {result.summary['diverged_windows'][:5]}); check the keypoints there")
-    # The windows F_opt moved may move the legs too: the planted feet are held again.
-    save_motion(run.output("motion_opt.npz"), lock_feet(result.applied(motion), contact_prob))
+    save_motion(run.output("motion_opt.npz"), result.applied(motion))
     return {"frames": motion.num_frames, "cue_frames": int(cues.frames_with_cue.sum()),
             "third_person_frames": 0 if third is None else int(third.frames_with_cue.sum()), **result.summary,
             "manifold_val_mpjpe_cm": info.get("best_val_mpjpe_cm")}
