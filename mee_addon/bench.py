@@ -67,7 +67,8 @@ def slam60(repeat: int) -> dict:
 
 
 def inference(repeat: int) -> dict:
-    """F_est over two minutes of motion (3600 frames) on 2 threads, as one take: frames a second."""
+    """F_est over two minutes of motion (3600 frames) on 2 threads, as one take, and the motion made
+    from it (the limbs' reach, the feet held): frames a second, and of the estimate alone."""
     from .estimation.infer import measure_speed
 
     return measure_speed(looped_demo_motion(120.0), repeat)

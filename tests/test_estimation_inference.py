@@ -141,6 +141,17 @@ def test_a_floor_raised_under_a_steady_head_moves_the_smoothed_hips_without_a_ju
     assert np.abs(np.diff(root_z[around])).max() < np.abs(np.diff(flat_z[around])).max() + 0.02
 
 
+def test_a_performance_on_a_raised_floor_is_the_same_performance_raised(estimator, validation_motion):
+    """On a stage 15 cm up (the head 15 cm higher, the floor under it too) the body and F_ee's ends
+    are where they were on the ground, 15 cm higher."""
+    inputs = from_motion(validation_motion)
+    raised = dataclasses.replace(inputs, head_pos=inputs.head_pos + [0.0, 0.0, 0.15])
+    ground = estimator.estimate(inputs)
+    stage = estimator.estimate(raised, np.full(inputs.num_frames, 0.15))
+    assert np.allclose(stage.root, ground.root + [0.0, 0.0, 0.15], atol=1e-4)
+    assert np.allclose(stage.end_effectors, ground.end_effectors + [0.0, 0.0, 0.15], atol=1e-4)
+
+
 def _weights_with_twists(path, twists: torch.Tensor | None) -> str:
     """The shipped weights, their rig twists replaced (None: as weights from before they were kept)."""
     model, info = load_checkpoint(DEFAULT_WEIGHTS)

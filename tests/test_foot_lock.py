@@ -41,7 +41,7 @@ def _stance_speed(positions: np.ndarray, planted: np.ndarray, fps: float) -> np.
     speeds = []
     for side, toe in enumerate(TOES):
         v = np.linalg.norm(np.diff(positions[:, toe, :2], axis=0), axis=-1) * fps
-        for a, b in planted_runs(planted[:, side], 3):
+        for a, b in planted_runs(planted[:, side], fps):
             speeds.append(v[a:b])
     return np.concatenate(speeds)
 
@@ -91,7 +91,7 @@ def test_the_swinging_foot_carries_the_shift_without_a_jump_and_the_knees_bend_s
 def test_a_frame_f_est_doubts_inside_a_stance_does_not_make_the_foot_step(walk):
     planted = _still_toes(walk).astype(float)
     doubted = planted.copy()
-    for a, b in planted_runs(planted[:, 0] > 0.5, 5):
+    for a, b in planted_runs(planted[:, 0] > 0.5, walk.fps, min_span_s=4 / walk.fps):
         doubted[(a + b) // 2, 0] = 0.3  # one frame in the middle of each left stance
     slid = _sliding(walk)
     clean, with_doubt = (lock_feet(slid, p).joint_positions() for p in (planted, doubted))

@@ -50,6 +50,20 @@ def test_a_wrist_moved_towards_the_shoulder_gets_there_with_the_arm_whole_and_th
     assert (np.sum(_bend_side(new_pos, RIGHT_ARM) * _bend_side(pos, RIGHT_ARM), axis=-1) > 0.5).mean() > 0.95
 
 
+def test_an_arm_swung_past_the_elbow_s_side_keeps_the_elbow_on_its_side(clip):
+    """The side to bend to is taken from the limb as it was (shoulder to wrist), not from the line to
+    the target: from the target's line the old elbow lies on the far side once the wrist swings past
+    it, and the elbow would bend backwards."""
+    pos = clip.joint_positions()
+    shoulder, elbow, wrist = RIGHT_ARM
+    length = np.linalg.norm(pos[:, wrist] - pos[:, shoulder], axis=-1, keepdims=True)
+    past = 2 * (pos[:, elbow] - pos[:, shoulder]) - (pos[:, wrist] - pos[:, shoulder])  # the wrist mirrored in the upper arm
+    target = pos[:, shoulder] + 0.9 * length * past / np.linalg.norm(past, axis=-1, keepdims=True)
+    new_pos = reach(clip, {RIGHT_ARM: target}).joint_positions()
+    assert np.abs(new_pos[:, wrist] - target).max() < 1e-6
+    assert (np.sum(_bend_side(new_pos, RIGHT_ARM) * _bend_side(pos, RIGHT_ARM), axis=-1) > 0).mean() > 0.95
+
+
 def test_a_target_out_of_reach_straightens_the_limb_towards_it(clip):
     pos = clip.joint_positions()
     hip, knee, ankle = LEFT_LEG

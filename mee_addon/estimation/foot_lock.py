@@ -34,11 +34,13 @@ from .limb_ik import reach
 LEGS = tuple(tuple(SMPL_JOINTS.index(f"{side}_{j}") for j in ("hip", "knee", "ankle", "foot")) for side in ("left", "right"))
 #: F_est's contact probability above which a foot is planted.
 PLANTED = 0.5
-#: A run shorter than this (s) is a foot passing the floor, not standing on it: 3 frames at 30 fps.
-MIN_RUN_S = 0.1
-#: Planted runs this close (s) are one stance that F_est doubted for a frame or two: held apart,
-#: each at its own place, the foot would step between them in one frame.
-MAX_GAP_S = 0.07
+#: A run spanning less than this from its first frame to its last (s) is a foot passing the floor,
+#: not standing on it: 3 frames at 30 fps. Spans, not frame counts, so F_est's contacts resampled
+#: onto a 60 or 25 fps video keep the runs they had on its 30 fps clock.
+MIN_RUN_S = 2 / 30
+#: Runs whose planted frames are this close (s) are one stance that F_est doubted for a frame or
+#: two (two frames at 30 fps): held apart, each at its own place, the foot would step between them.
+MAX_GAP_S = 0.1
 #: How long the shift takes to fade in before a foot's first run and out after its last (s).
 FADE_S = 0.33
 #: The largest slide taken out (m); a larger shift is cut to it. With the ground-truth head F_est's
@@ -50,23 +52,25 @@ FADE_S = 0.33
 MAX_SHIFT_M = 0.08
 
 
-def planted_runs(planted: np.ndarray, min_frames: int, max_gap: int = 0) -> list[tuple[int, int]]:
-    """(first, last) frames of each run of True at least ``min_frames`` long, runs at most
-    ``max_gap`` frames apart joined first."""
+def planted_runs(planted: np.ndarray, fps: float, min_span_s: float = MIN_RUN_S,
+                 max_gap_s: float = MAX_GAP_S) -> list[tuple[int, int]]:
+    """(first, last) frames of each run of True spanning at least ``min_span_s``, runs whose
+    planted frames are at most ``max_gap_s`` apart joined first."""
     edges = np.diff(np.concatenate([[0], planted.astype(np.int8), [0]]))
     runs: list[list[int]] = []
+    tolerance = 1e-6  # frames
     for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
-        if runs and a - runs[-1][1] - 1 <= max_gap:
+        if runs and a - runs[-1][1] <= max_gap_s * fps + tolerance:
             runs[-1][1] = int(b) - 1
         else:
             runs.append([int(a), int(b) - 1])
-    return [(a, b) for a, b in runs if b - a + 1 >= min_frames]
+    return [(a, b) for a, b in runs if b - a >= min_span_s * fps - tolerance]
 
 
 def stance_shifts(toes_xy: np.ndarray, planted: np.ndarray, fps: float) -> np.ndarray:
     """(T, 2) horizontal shift per frame that holds the toes still through each planted run."""
     frames = len(toes_xy)
-    runs = planted_runs(planted, max(2, int(np.ceil(MIN_RUN_S * fps - 1e-9))), int(MAX_GAP_S * fps))
+    runs = planted_runs(planted, fps)
     shift = np.zeros((frames, 2))
     if not runs:
         return shift

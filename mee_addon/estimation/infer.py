@@ -175,7 +175,9 @@ class Estimator:
 
 
 def measure_speed(motion: Motion, repeat: int, threads: int = 2, weights: str | os.PathLike | None = None) -> dict:
-    """Frames a second of ``Estimator.estimate`` over the whole motion, median of ``repeat`` runs."""
+    """Frames a second of a take's motion made from its sensors (``Estimator.estimate``, then
+    ``Estimate.motion``: the limbs' reach and the feet held) over the whole motion, median of
+    ``repeat`` runs; and of the estimate alone."""
     import time
 
     from .inputs import from_motion
@@ -185,14 +187,18 @@ def measure_speed(motion: Motion, repeat: int, threads: int = 2, weights: str | 
     try:
         estimator = Estimator(weights)
         inputs = from_motion(motion)
-        estimator.estimate(inputs.slice(0, 200))  # warm-up: first calls allocate
-        seconds = []
+        estimator.estimate(inputs.slice(0, 200)).motion(motion.skeleton, motion.fps)  # warm-up: first calls allocate
+        whole, alone = [], []
         for _ in range(max(1, repeat)):
             start = time.perf_counter()
-            estimator.estimate(inputs)
-            seconds.append(time.perf_counter() - start)
+            estimate = estimator.estimate(inputs)
+            estimated = time.perf_counter()
+            estimate.motion(motion.skeleton, motion.fps)
+            whole.append(time.perf_counter() - start)
+            alone.append(estimated - start)
     finally:
         torch.set_num_threads(previous)
-    median = float(np.median(seconds))
+    median = float(np.median(whole))
     return {"frames": inputs.num_frames, "threads": threads, "overlap": estimator.overlap,
-            "seconds_median": round(median, 4), "frames_per_s": round(inputs.num_frames / median, 1)}
+            "seconds_median": round(median, 4), "frames_per_s": round(inputs.num_frames / median, 1),
+            "estimate_only_frames_per_s": round(inputs.num_frames / float(np.median(alone)), 1)}

@@ -4,7 +4,11 @@ A limb is three joints, root, middle and end (shoulder, elbow, wrist; hip, knee,
 stays, its two bones keep their lengths, the middle joint bends to the side it bent to, and the
 end joint keeps its global orientation (the watch's wrist, the foot on the floor), so only the
 root's and the middle's rotations change, and the end's local rotation makes up for them. A
-target the limb cannot reach is not met: the limb stops short, eased so it never snaps straight.
+target near or past full reach is not met: the limb stops short, eased so it never snaps
+straight: a target beyond ``EASED_FROM`` of the limb's length is missed by under a centimetre,
+and a limb standing beyond it is drawn in by as much wherever its target moves at all (on
+F_est's legs, which stand within 98 % of their length, by under 2 mm at the knee). A limb
+straight in every frame has no side to bend to and bends to an arbitrary one.
 """
 
 from __future__ import annotations
