@@ -54,7 +54,7 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
           optional_inputs=("camera.npz",), outputs=("calibration.json", "calibrated.npz", *_PLOTS),
           packages=("scipy", "cv2", "matplotlib"),
           description="Find the protocol, synchronise the clocks, align the watches and the camera to the world"),
-    Stage("estimate", "Estimate Motion", "estimate", inputs=("calibrated.npz",),
+    Stage("estimate", "Estimate Motion", "estimate", inputs=("take.json", "calibrated.npz"),
           optional_inputs=("calibration.json", "points.ply"), outputs=("motion_est.npz", "contacts_est.npz"),
           packages=("scipy", "torch", "safetensors", "roma"), description="Full-body motion from the calibrated sensors"),
     Stage("keypoints", "Find Hands", "keypoints", inputs=("take.json", "camera.npz", "calibration.json", "motion_est.npz"),

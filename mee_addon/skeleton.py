@@ -29,6 +29,8 @@ SMPL_PARENTS: tuple[int, ...] = (
 BODY_JOINTS: tuple[int, ...] = tuple(range(22))
 #: Each side's wrist joint, left then right: the order every per-hand array keeps.
 WRISTS: tuple[int, int] = (SMPL_JOINTS.index("left_wrist"), SMPL_JOINTS.index("right_wrist"))
+#: The joints F_est's first stage predicts relative to the head: left and right wrists, then ankles.
+END_EFFECTORS: tuple[int, ...] = (*WRISTS, SMPL_JOINTS.index("left_ankle"), SMPL_JOINTS.index("right_ankle"))
 
 DEFAULT_HEIGHT_M = 1.70
 

@@ -33,7 +33,7 @@ SIDES = ("left", "right")
 MAX_DEPTH = 8
 #: The entries this version reads; others are kept as they are when the take is written back.
 _KNOWN = {"version", "watch_left", "watch_right", "video", "camera_start_wall_time", "board", "camera_rig",
-          "camera_intrinsics", "segments", "swap_watches", "hand_detector"}
+          "camera_intrinsics", "segments", "swap_watches", "hand_detector", "hold_planted_feet"}
 #: How the calibration's time sync sees hands: a learned detector on real footage, the
 #: renderer's skin colour on synthetic takes (which is all it can see).
 HAND_DETECTORS = ("mediapipe", "skin_colour")
@@ -63,6 +63,9 @@ class TakeSpec:
     segments: dict[str, tuple[float, float]] = field(default_factory=dict)
     swap_watches: bool = False
     hand_detector: str = "mediapipe"
+    #: Whether the estimate holds still the feet F_est calls planted (``estimation.foot_lock``); off
+    #: for performances whose feet slide on purpose (a skate, a slide, a moonwalk).
+    hold_planted_feet: bool = True
     #: Entries this version does not read, kept so a newer tool's take survives a round trip.
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -88,6 +91,8 @@ class TakeSpec:
             out["swap_watches"] = True
         if self.hand_detector != HAND_DETECTORS[0]:
             out["hand_detector"] = self.hand_detector
+        if not self.hold_planted_feet:
+            out["hold_planted_feet"] = False
         return out
 
 
@@ -270,12 +275,15 @@ def parse_take(path: Path, take: dict[str, Any]) -> TakeSpec:
     detector = take.get("hand_detector", HAND_DETECTORS[0])
     if detector not in HAND_DETECTORS:
         raise check.fail("hand_detector", f"is {_shown(detector)}", f"Use one of {', '.join(HAND_DETECTORS)}, or leave it out")
+    hold_feet = take.get("hold_planted_feet", True)
+    if not isinstance(hold_feet, bool):
+        raise check.fail("hold_planted_feet", f"is {_shown(hold_feet)}; expected true or false", "Write true or false")
     return TakeSpec(
         video=check.text(take, "video"), watch_left=check.text(take, "watch_left", required=False),
         watch_right=check.text(take, "watch_right", required=False),
         camera_start_wall_time=check.time(take, "camera_start_wall_time"), board=board, camera_rig=rig,
         camera_intrinsics=intrinsics, segments=segments, swap_watches=swap, hand_detector=detector,
-        extra={k: v for k, v in take.items() if k not in _KNOWN},
+        hold_planted_feet=hold_feet, extra={k: v for k, v in take.items() if k not in _KNOWN},
     )
 
 

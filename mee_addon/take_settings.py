@@ -1,5 +1,6 @@
 """The inputs of the stages a person sets between runs: the board's height, where the camera
-sits on a mark, the head camera's lens and the hand detector, all kept in take.json.
+sits on a mark, the head camera's lens, the hand detector and whether planted feet are held
+still, all kept in take.json.
 
 Kept in take.json, not in Blender, so the command line, a re-run and the next session see
 the same choices, and every stage that read take.json is then out of date by the same rule
@@ -26,6 +27,7 @@ class TakeSettings:
     #: ``camera_intrinsics`` (any OpenCV model, the video's pixels); None: tracking finds the lens.
     lens: dict[str, Any] | None
     hand_detector: str
+    hold_planted_feet: bool
 
 
 def current_settings(take_dir: str | os.PathLike) -> TakeSettings:
@@ -35,7 +37,7 @@ def current_settings(take_dir: str | os.PathLike) -> TakeSettings:
 def _settings_of(spec: TakeSpec) -> TakeSettings:
     above = spec.camera_rig.camera_above_mark_m
     return TakeSettings((spec.board or BOARD).height_m, ABOVE_MARK_M if above is None else above, spec.camera_intrinsics,
-                        spec.hand_detector)
+                        spec.hand_detector, spec.hold_planted_feet)
 
 
 def save_settings(take_dir: str | os.PathLike, **changes: Any) -> list[str]:
@@ -63,4 +65,6 @@ def _with(spec: TakeSpec, changes: dict[str, Any]) -> dict[str, Any]:
             entries["camera_intrinsics"] = dict(changes["lens"])
     if "hand_detector" in changes:
         entries["hand_detector"] = changes["hand_detector"]
+    if "hold_planted_feet" in changes:
+        entries["hold_planted_feet"] = changes["hold_planted_feet"]
     return entries

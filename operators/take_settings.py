@@ -1,5 +1,6 @@
 """The take's settings dialog: the inputs of the stages that are not files (the board's
-height, the camera on a mark, the lens, the hand detector), written into take.json.
+height, the camera on a mark, the lens, the hand detector, whether planted feet are held),
+written into take.json.
 
 From a script only the properties passed are changed (``is_property_set``), so
 ``bpy.ops.mee.take_settings(board_height_m=0.72)`` leaves the lens and the detector alone.
@@ -8,7 +9,7 @@ From a script only the properties passed are changed (``is_property_set``), so
 from pathlib import Path
 
 import bpy
-from bpy.props import EnumProperty, FloatProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
 
 from ..mee_addon.errors import InputError
 from ..mee_addon.stages import STAGES
@@ -23,8 +24,8 @@ _DIGITS = 4
 
 
 class MEE_OT_take_settings(bpy.types.Operator):
-    """Set the take's board height, the camera's height on a mark, its lens and the hand detector (kept in take.json;
-    the stages that read them are then out of date)"""
+    """Set the take's board height, the camera's height on a mark, its lens, the hand detector and whether planted
+    feet are held (kept in take.json; the stages that read them are then out of date)"""
 
     bl_idname = "mee.take_settings"
     bl_label = "Take Settings"
@@ -41,6 +42,9 @@ class MEE_OT_take_settings(bpy.types.Operator):
     hand_detector: EnumProperty(name="Hand Detector", items=[
         (name, name.replace("_", " ").title(), "MediaPipe Hands, for real footage" if name == "mediapipe"
          else "The renderer's skin colour, for synthetic takes only") for name in HAND_DETECTORS])
+    hold_planted_feet: BoolProperty(name="Hold Planted Feet", default=True,
+                                    description="Keep each foot still while it is on the floor; turn off for "
+                                                "performances whose feet slide on purpose (a skate, a slide)")
 
     @classmethod
     def poll(cls, context):
@@ -54,6 +58,7 @@ class MEE_OT_take_settings(bpy.types.Operator):
             return {"CANCELLED"}
         self.board_height_m, self.camera_above_mark_m = now.board_height_m, now.camera_above_mark_m
         self.lens_source, self.hand_detector = ("file" if now.lens else "find"), now.hand_detector
+        self.hold_planted_feet = now.hold_planted_feet
         return context.window_manager.invoke_props_dialog(self, width=420)
 
     def draw(self, context):
@@ -63,6 +68,7 @@ class MEE_OT_take_settings(bpy.types.Operator):
         if self.lens_source == "file":
             layout.prop(self, "lens_file")
         layout.prop(self, "hand_detector")
+        layout.prop(self, "hold_planted_feet")
 
     def execute(self, context):
         folder = Path(context.scene[TAKE_PROP])
@@ -85,8 +91,9 @@ class MEE_OT_take_settings(bpy.types.Operator):
         given = self.properties.is_property_set
         changes = {name: round(getattr(self, name), _DIGITS) for name in ("board_height_m", "camera_above_mark_m")
                    if given(name)}
-        if given("hand_detector"):
-            changes["hand_detector"] = self.hand_detector
+        for name in ("hand_detector", "hold_planted_feet"):
+            if given(name):
+                changes[name] = getattr(self, name)
         if given("lens_source") and self.lens_source == "find":
             changes["lens"] = None
         elif self.lens_file:

@@ -212,6 +212,27 @@ def test_stage_estimates_a_take_and_eval_scores_the_performance(tmp_path, valida
     assert metrics["mpjpe_cm"] < 8.0  # the clip's own bones replaced by the learned body at the performer's height
 
 
+def test_a_take_set_not_to_hold_planted_feet_keeps_f_est_s_sliding_feet(tmp_path, validation_motion):
+    """take.json's ``hold_planted_feet`` false (a skate, a slide): the estimate stage leaves the
+    feet where F_est put them, and setting it makes the estimate out of date."""
+    from mee_addon.stages.status import stage_state
+    from mee_addon.take_settings import save_settings
+
+    take = tmp_path / "take"
+    _take_from_motion(take, validation_motion)
+    slides = {}
+    for hold in (True, False):
+        if not hold:
+            assert save_settings(take, hold_planted_feet=False) == ["hold_planted_feet"]
+            assert stage_state(take, "estimate").state == "out_of_date"
+        assert run_stage(take, "estimate", silent)["planted_feet_held"] is hold
+        toes = load_motion(take / "motion_est.npz").joint_positions()[30:, TOES, :2]
+        truth = validation_motion.joint_positions()[:, TOES, :2]
+        still = np.linalg.norm(np.diff(truth, axis=0), axis=-1) * validation_motion.fps < 0.1
+        slides[hold] = float(np.median(np.linalg.norm(np.diff(toes, axis=0), axis=-1)[still]) * validation_motion.fps)
+    assert slides[True] < 0.02 < 0.1 < slides[False]
+
+
 def test_stage_without_head_poses_says_to_run_slam(tmp_path, validation_motion):
     take = tmp_path / "take"
     _take_from_motion(take, validation_motion.slice(0, 60))

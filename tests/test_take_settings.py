@@ -33,6 +33,17 @@ def test_only_the_changed_settings_are_written_and_the_rest_of_take_json_stays(t
     assert save_settings(take, lens=None) == ["lens"] and read_take_spec(take).camera_intrinsics is None
 
 
+def test_planted_feet_are_held_unless_the_take_says_not(take):
+    assert current_settings(take).hold_planted_feet is True
+    assert save_settings(take, hold_planted_feet=False) == ["hold_planted_feet"]
+    assert json.loads((take / "take.json").read_text())["hold_planted_feet"] is False
+    assert read_take_spec(take).hold_planted_feet is False and read_take_spec(take).extra["made_by"] == "a newer tool"
+    entries = json.loads((take / "take.json").read_text())
+    (take / "take.json").write_text(json.dumps({**entries, "hold_planted_feet": "no"}))
+    with pytest.raises(InputError, match="hold_planted_feet.*expected true or false"):
+        read_take_spec(take)
+
+
 def test_a_bad_value_names_its_key_and_leaves_take_json_as_it_was(take):
     before = (take / "take.json").read_text()
     with pytest.raises(InputError, match="board.height_m"):

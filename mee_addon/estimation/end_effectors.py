@@ -20,8 +20,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from ..motion import Motion
-from ..skeleton import SMPL_JOINTS
-from .features import END_EFFECTORS
+from ..skeleton import END_EFFECTORS, SMPL_JOINTS
 from .limb_ik import reach
 
 #: The limb (root, middle, end joints) that ends at each of F_ee's ``END_EFFECTORS``.

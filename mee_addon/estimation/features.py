@@ -25,13 +25,13 @@ from dataclasses import dataclass
 import torch
 
 from .. import rotations_torch as rt
+from ..skeleton import END_EFFECTORS
 
 FEATURES_PER_REP = 31
 #: Values per representation that ``integrated`` adds: each wrist's detrended path (3 + 3).
 INTEGRATED_PER_REP = 6
 #: F_est's clock (frames a second), the time step of the integration.
 INTEGRATION_FPS = 30.0
-END_EFFECTORS = (20, 21, 7, 8)  # left/right wrist, left/right ankle
 BODY_JOINTS = 22
 HEAD = 15
 

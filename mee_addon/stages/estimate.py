@@ -92,9 +92,11 @@ def run(run: StageRun) -> dict:
         estimate = estimator.estimate(inputs, floor)
     floor_updates = int(np.count_nonzero(np.diff(floor)))  # on F_est's clock, where each is one step
     estimate, floor = to_video_frames(estimate, floor, model_times, times)
-    motion = estimate.motion(skeleton, video_inputs.fps)
+    hold_feet = run.take.spec.hold_planted_feet
+    motion = estimate.motion(skeleton, video_inputs.fps, feet_locked=hold_feet)
     save_motion(run.output("motion_est.npz"), motion)
     run.write_npz("contacts_est.npz", time_s=times, contact_prob=estimate.contact_prob, floor_m=floor)
     return {"frames": motion.num_frames, "performer_height_m": round(skeleton.stature(), 3),
             "floor_updates": floor_updates, "point_cloud": points is not None, "weights": Path(estimator.path).name,
+            "planted_feet_held": hold_feet,
             "estimated_at_fps": inputs.fps}
