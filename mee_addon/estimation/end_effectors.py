@@ -36,7 +36,8 @@ CORRECTION_SMOOTH_S = 4 / 30
 def reach_end_effectors(motion: Motion, end_effectors: np.ndarray) -> Motion:
     """``motion`` with its wrists and ankles moved towards F_ee's (T, 4, 3, world; ``END_EFFECTORS``'
     order) by the slowly varying part of the difference."""
-    pos = motion.joint_positions()
+    transforms = motion.global_transforms()
+    pos = transforms[0]
     ends = list(END_EFFECTORS)
     difference = gaussian_filter1d(end_effectors - pos[:, ends], CORRECTION_SMOOTH_S * motion.fps, axis=0, mode="nearest")
-    return reach(motion, {LIMB_OF_END[end]: pos[:, end] + difference[:, k] for k, end in enumerate(ends)})
+    return reach(motion, {LIMB_OF_END[end]: pos[:, end] + difference[:, k] for k, end in enumerate(ends)}, transforms)

@@ -101,9 +101,10 @@ def _rate(shift: np.ndarray, a: int, b: int) -> np.ndarray:
 
 def lock_feet(motion: Motion, contact_prob: np.ndarray) -> Motion:
     """``motion`` with each foot held where F_est planted it (``contact_prob`` (T, 2): left, right)."""
-    pos = motion.joint_positions()
+    transforms = motion.global_transforms()
+    pos = transforms[0]
     limbs = {}
     for side, (hip, knee, ankle, toes) in enumerate(LEGS):
         shift = stance_shifts(pos[:, toes, :2], contact_prob[:, side] > PLANTED, motion.fps)
         limbs[(hip, knee, ankle)] = pos[:, ankle] + np.concatenate([shift, np.zeros((len(shift), 1))], axis=-1)
-    return reach(motion, limbs)
+    return reach(motion, limbs, transforms)

@@ -30,10 +30,10 @@ from scipy.ndimage import gaussian_filter1d
 from .. import rotations_torch as rt
 from ..errors import InputError
 from ..motion import Motion
-from ..skeleton import SMPL_JOINTS, SMPL_PARENTS, Skeleton
+from ..skeleton import END_EFFECTORS, SMPL_JOINTS, SMPL_PARENTS, Skeleton
 from .checkpoint import DEFAULT_WEIGHTS, load_checkpoint
 from .dataset import FPS, WRISTS
-from .features import BODY_JOINTS, END_EFFECTORS, HEAD, decode_world, input_features
+from .features import BODY_JOINTS, HEAD, decode_world, input_features
 from .inputs import SensorInputs
 from .mirror import mirror_sensors, unmirror_ends, unmirror_estimate
 from .result import Estimate

@@ -63,11 +63,13 @@ def _held_where_missing(pole: np.ndarray) -> np.ndarray:
     return pole[nearest]
 
 
-def reach(motion: Motion, limbs: dict[tuple[int, int, int], np.ndarray]) -> Motion:
+def reach(motion: Motion, limbs: dict[tuple[int, int, int], np.ndarray],
+          transforms: tuple[np.ndarray, np.ndarray] | None = None) -> Motion:
     """``motion`` with each limb (root, middle, end joints) reaching its target (T, 3) at every
     frame where the target differs from where the end joint is. Limbs are solved on the pose as
-    it was, so none may hang from another's joints."""
-    pos, glob = motion.global_transforms()
+    it was, so none may hang from another's joints. ``transforms``: the motion's
+    ``global_transforms()`` where the caller already has them."""
+    pos, glob = motion.global_transforms() if transforms is None else transforms
     quats = motion.local_rotations
     for (a, b, c), target in limbs.items():
         moving = np.linalg.norm(target - pos[:, c], axis=-1) > 1e-6

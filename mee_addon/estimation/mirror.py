@@ -136,7 +136,7 @@ def unmirror_estimate(root: torch.Tensor, local: torch.Tensor, contact_logits: t
 
 
 def unmirror_ends(ends: torch.Tensor) -> torch.Tensor:
-    """F_ee's ends of the mirror image ((..., 4, 3) world, ``features.END_EFFECTORS``' order:
+    """F_ee's ends of the mirror image ((..., 4, 3) world, ``skeleton.END_EFFECTORS``' order:
     left and right wrists, left and right ankles) brought back to the performer."""
     return mirror_vectors(ends)[..., [1, 0, 3, 2], :]
 

@@ -17,8 +17,8 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
-from ..skeleton import SMPL_JOINTS
-from .features import BODY_JOINTS, END_EFFECTORS, FEATURES_PER_REP, INTEGRATED_PER_REP
+from ..skeleton import END_EFFECTORS, SMPL_JOINTS
+from .features import BODY_JOINTS, FEATURES_PER_REP, INTEGRATED_PER_REP
 
 EE_OUT = 3 * len(END_EFFECTORS)
 BODY_OUT = 3 + 6 * BODY_JOINTS + 2

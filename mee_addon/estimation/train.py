@@ -189,7 +189,10 @@ def _watch_errors(wrist_rot: torch.Tensor, acc: torch.Tensor, noise: SensorNoise
 def _tracking_errors(shape: torch.Size, noise: SensorNoise, gen: torch.Generator) -> torch.Tensor:
     """Per window (B, W, 3): a white noise of its own size, a drift through the window's centre
     and a height offset, as camera tracking errs. A constant horizontal offset is left out: the
-    window frame is centred on the head, so it would change nothing."""
+    window frame is centred on the head, so it would change nothing. Off, it draws nothing, so
+    every recipe from before it keeps its random stream and a seed still repeats its run."""
+    if not (noise.head_pos_noise_max_m or any(noise.head_drift_m_s) or noise.head_height_error_m):
+        return torch.zeros(shape)
     b, w = shape[:2]
     seconds = (torch.arange(w) - (w - 1) / 2) / FPS
     white = torch.randn(shape, generator=gen) * torch.rand((b, 1, 1), generator=gen) * noise.head_pos_noise_max_m

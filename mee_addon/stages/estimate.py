@@ -83,7 +83,8 @@ def run(run: StageRun) -> dict:
     run.report(0.2, "estimating the motion")
     estimate = estimator.estimate(inputs)
     points = world_points(run.folder)
-    sole = estimate.motion(skeleton, inputs.fps).joint_positions()[:, TOES] - [0.0, 0.0, toe_height]
+    # The feet's heights: holding them still moves them across the floor only.
+    sole = estimate.motion(skeleton, inputs.fps, feet_locked=False).joint_positions()[:, TOES] - [0.0, 0.0, toe_height]
     # The floor follows the feet during the performance; the protocol happens at the board, on the floor.
     floor = np.zeros(inputs.num_frames)
     floor[performance_start:] = update_floor(sole[performance_start:], estimate.contact_prob[performance_start:], points)
