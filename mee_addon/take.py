@@ -63,8 +63,9 @@ class TakeSpec:
     segments: dict[str, tuple[float, float]] = field(default_factory=dict)
     swap_watches: bool = False
     hand_detector: str = "mediapipe"
-    #: Whether the estimate holds still the feet F_est calls planted (``estimation.foot_lock``); off
-    #: for performances whose feet slide on purpose (a skate, a slide, a moonwalk).
+    #: Whether the estimate holds still the feet F_est calls planted and puts their toes down on the
+    #: floor (``estimation.foot_lock``); off for performances whose feet slide on purpose (a skate,
+    #: a slide, a moonwalk).
     hold_planted_feet: bool = True
     #: Entries this version does not read, kept so a newer tool's take survives a round trip.
     extra: dict[str, Any] = field(default_factory=dict)

@@ -43,8 +43,8 @@ class MEE_OT_take_settings(bpy.types.Operator):
         (name, name.replace("_", " ").title(), "MediaPipe Hands, for real footage" if name == "mediapipe"
          else "The renderer's skin colour, for synthetic takes only") for name in HAND_DETECTORS])
     hold_planted_feet: BoolProperty(name="Hold Planted Feet", default=True,
-                                    description="Keep each foot still while it is on the floor; turn off for "
-                                                "performances whose feet slide on purpose (a skate, a slide)")
+                                    description="Keep each foot still and its toes down while it is on the floor; turn off "
+                                                "for performances whose feet slide on purpose (a skate, a slide)")
 
     @classmethod
     def poll(cls, context):

@@ -31,9 +31,9 @@ def test_the_stature_is_measured_standing_still_not_with_the_camera_on_the_board
     frames = standing_frames(_calibration(("tpose", "mark_1", "still")), times, start)
     assert np.array_equal(frames, np.flatnonzero((times >= 24.5) & (times <= 34.5)))
     estimator = Estimator()
-    standing_height = estimator.performer(np.full(10, 1.47))[0].stature()
-    assert np.isclose(estimator.performer(head_z[frames])[0].stature(), standing_height)
-    assert estimator.performer(head_z[:start])[0].stature() < 0.6 * standing_height  # every frame before it
+    standing_height = estimator.performer(np.full(10, 1.47)).stature()
+    assert np.isclose(estimator.performer(head_z[frames]).stature(), standing_height)
+    assert estimator.performer(head_z[:start]).stature() < 0.6 * standing_height  # every frame before it
 
 
 @pytest.mark.parametrize("fps", [30.0, 59.94])

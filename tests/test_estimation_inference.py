@@ -220,17 +220,19 @@ def test_a_take_set_not_to_hold_planted_feet_keeps_f_est_s_sliding_feet(tmp_path
 
     take = tmp_path / "take"
     _take_from_motion(take, validation_motion)
-    slides = {}
+    slides, heights = {}, {}
     for hold in (True, False):
         if not hold:
             assert save_settings(take, hold_planted_feet=False) == ["hold_planted_feet"]
             assert stage_state(take, "estimate").state == "out_of_date"
         assert run_stage(take, "estimate", silent)["planted_feet_held"] is hold
-        toes = load_motion(take / "motion_est.npz").joint_positions()[30:, TOES, :2]
-        truth = validation_motion.joint_positions()[:, TOES, :2]
-        still = np.linalg.norm(np.diff(truth, axis=0), axis=-1) * validation_motion.fps < 0.1
-        slides[hold] = float(np.median(np.linalg.norm(np.diff(toes, axis=0), axis=-1)[still]) * validation_motion.fps)
+        toes = load_motion(take / "motion_est.npz").joint_positions()[30:, TOES]
+        truth = validation_motion.joint_positions()[:, TOES]
+        still = np.linalg.norm(np.diff(truth[..., :2], axis=0), axis=-1) * validation_motion.fps < 0.1
+        slides[hold] = float(np.median(np.linalg.norm(np.diff(toes[..., :2], axis=0), axis=-1)[still]) * validation_motion.fps)
+        heights[hold] = float(np.median(np.abs(toes[1:, :, 2] - truth[1:, :, 2])[still]))
     assert slides[True] < 0.02 < 0.1 < slides[False]
+    assert heights[True] < 0.8 * heights[False]  # held, the planted toes are put down on the floor too
 
 
 def test_stage_without_head_poses_says_to_run_slam(tmp_path, validation_motion):
@@ -318,3 +320,20 @@ def test_the_limbs_reach_f_ee_s_wrists_and_ankles_closer_to_the_performer_s(esti
     assert reaching["wrist_pe_cm"] < 0.85 * own["wrist_pe_cm"]
     assert reaching["mpjpe_cm"] < own["mpjpe_cm"] - 0.2
     assert reaching["mpjve_cms"] < own["mpjve_cms"] + 0.5
+
+
+@pytest.mark.parametrize("clip", sorted(BOUNDS))
+def test_the_estimate_s_planted_toes_are_put_down_where_the_performer_s_stood(estimator, validation_motions, clip):
+    """F_est pitches its stance feet a few degrees off and their toes float (1.8 cm over the
+    truth's on the unseen styles); told where toes stand with the foot flat, each planted foot
+    turns to put them there (on these walks 3.7 -> 2.3 cm and 0.46 -> 0.26 cm)."""
+    motion = validation_motions[clip]
+    estimate = estimator.estimate(from_motion(motion))
+    planted = estimate.contact_prob > 0.5
+    truth = motion.joint_positions()[:, TOES, 2]
+    toes_z = np.full(motion.num_frames, estimator.standing_toes_m(motion.skeleton))
+    off = {}
+    for flat in (False, True):
+        predicted = estimate.motion(motion.skeleton, motion.fps, toes_z=toes_z if flat else None).joint_positions()
+        off[flat] = 100 * np.median(np.abs(predicted[:, TOES, 2] - truth)[planted])
+    assert off[True] < 0.75 * off[False]

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from conftest import BANDAI_DIR
 
+from mee_addon import rotations as rot
 from mee_addon.bvh import read_bvh
 from mee_addon.estimation import dataset
-from mee_addon.estimation.foot_lock import LEGS, MAX_SHIFT_M, lock_feet, planted_runs
+from mee_addon.estimation.foot_lock import LEGS, MAX_PITCH_RAD, MAX_SHIFT_M, lock_feet, planted_runs
 from mee_addon.motion import resample_motion
 from mee_addon.retarget import retarget
 
@@ -115,3 +116,47 @@ def test_a_foot_planted_far_from_where_the_leg_can_reach_keeps_a_whole_leg(walk)
     ankles = [leg[2] for leg in LEGS]
     moved = np.linalg.norm(pos[:, ankles, :2] - before[:, ankles, :2], axis=-1)
     assert 0.05 < moved.max() <= MAX_SHIFT_M + 0.01  # held back, but only so far
+
+
+def _toes_up(motion, degrees: float):
+    """The walk with each foot turned toes-up about its ankle by ``degrees``, as F_est pitches its
+    stance feet a few degrees off and their toes float."""
+    pos, glob = motion.global_transforms()
+    quats = motion.local_rotations.copy()
+    for _, knee, ankle, toes in LEGS:
+        across = np.cross(pos[:, toes] - pos[:, ankle], [0.0, 0.0, 1.0])
+        across /= np.linalg.norm(across, axis=-1, keepdims=True)
+        lift = rot.quat_to_matrix(rot.axis_angle_to_quat(across * np.radians(degrees)))
+        quats[:, ankle] = rot.matrix_to_quat(np.swapaxes(glob[:, knee], -1, -2) @ lift @ glob[:, ankle])
+    return replace(motion, local_rotations=quats)
+
+
+def _foot_pitch(positions: np.ndarray) -> np.ndarray:
+    """(T, 2) each foot's pitch, ankle to toes, degrees above the horizontal."""
+    foot = positions[:, TOES] - positions[:, [leg[2] for leg in LEGS]]
+    return np.degrees(np.arcsin(foot[..., 2] / np.linalg.norm(foot, axis=-1)))
+
+
+def test_planted_toes_that_float_are_put_down_on_the_floor_by_the_foot_alone(walk):
+    planted = dataset.contact_labels(walk.joint_positions(), walk.fps)
+    truth = walk.joint_positions()
+    toes_z = np.full(walk.num_frames, np.median(truth[:, TOES, 2][planted]))  # where they stand, the foot flat
+    floating = _toes_up(walk, 8.0)
+    held = lock_feet(floating, planted.astype(float)).joint_positions()
+    down = lock_feet(floating, planted.astype(float), toes_z).joint_positions()
+    float_cm = 100 * (held[:, TOES, 2] - truth[:, TOES, 2])[planted]
+    assert np.median(float_cm) > 1.0  # the toes float: holding the feet still does not put them down
+    assert np.median(np.abs(100 * (down[:, TOES, 2] - truth[:, TOES, 2])[planted])) < 0.3 * np.median(float_cm)
+    others = [j for j in range(truth.shape[1]) if j not in TOES]
+    assert np.allclose(down[:, others], held[:, others], atol=1e-9)  # only the feet turn, about the ankles
+    assert np.abs(np.diff(down[:, TOES], axis=0)).max() < np.abs(np.diff(held[:, TOES], axis=0)).max() + 0.01
+
+
+def test_a_foot_pitched_far_off_is_turned_no_further_than_the_cap(walk):
+    """A foot far off the floor has its ankle too high, not its pitch wrong: the toes are not pointed down to it."""
+    planted = dataset.contact_labels(walk.joint_positions(), walk.fps)
+    floating = _toes_up(walk, 30.0)
+    held = lock_feet(floating, planted.astype(float)).joint_positions()
+    down = lock_feet(floating, planted.astype(float), np.full(walk.num_frames, 0.0)).joint_positions()
+    turned = np.abs(_foot_pitch(down) - _foot_pitch(held))
+    assert np.degrees(MAX_PITCH_RAD) - 0.1 < turned[planted].max() <= np.degrees(MAX_PITCH_RAD) + 1e-6

@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import time
 
+import numpy as np
+
 from ..bvh import read_bvh
 from ..errors import InputError
 from ..motion import Motion, resample_motion
@@ -26,7 +28,8 @@ def evaluate_motion(estimator: Estimator, motion: Motion, limbs_reach: bool = Tr
     start = time.perf_counter()
     estimate = estimator.estimate(from_motion(motion))
     seconds = time.perf_counter() - start
-    predicted = estimate.motion(motion.skeleton, motion.fps, limbs_reach, feet_locked).joint_positions()
+    toes_z = np.full(motion.num_frames, estimator.standing_toes_m(motion.skeleton))
+    predicted = estimate.motion(motion.skeleton, motion.fps, limbs_reach, feet_locked, toes_z).joint_positions()
     return {**motion_metrics(predicted, motion.joint_positions(), motion.fps), "seconds": {"estimate": round(seconds, 4)}}
 
 

@@ -97,13 +97,19 @@ class Estimator:
         final: the last window covering it, then the smoothing's reach."""
         return self.window + int(SMOOTH_TRUNCATE * self.smooth_frames + 0.5)  # scipy's radius
 
-    def performer(self, standing_head_z: np.ndarray) -> tuple[Skeleton, float]:
+    def performer(self, standing_head_z: np.ndarray) -> Skeleton:
         """The body F_est learned, scaled to a performer's standing head heights (any number of
-        frames; their median counts), and its toe joints' height above the floor when standing."""
-        head, toes = self.model.body_standing_heights.double().tolist()
-        scale = float(np.median(standing_head_z)) / head
-        offsets = self.model.body_offsets.double().numpy() * scale
-        return Skeleton(SMPL_JOINTS, SMPL_PARENTS, offsets), toes * scale
+        frames; their median counts)."""
+        head = float(self.model.body_standing_heights[0])
+        return Skeleton(SMPL_JOINTS, SMPL_PARENTS, self._trained_body().offsets * (float(np.median(standing_head_z)) / head))
+
+    def standing_toes_m(self, skeleton: Skeleton) -> float:
+        """How high ``skeleton``'s toe joints stand above the floor: the trained body's height
+        scaled by stature, as the body itself is (``performer``)."""
+        return float(self.model.body_standing_heights[1]) * skeleton.stature() / self._trained_body().stature()
+
+    def _trained_body(self) -> Skeleton:
+        return Skeleton(SMPL_JOINTS, SMPL_PARENTS, self.model.body_offsets.double().numpy())
 
     @torch.no_grad()
     def estimate(self, inputs: SensorInputs, floor: np.ndarray | None = None) -> Estimate:

@@ -22,7 +22,8 @@ class Estimate:
     contact_prob: np.ndarray  # (T, 2) left, right foot
     end_effectors: np.ndarray | None = None  # (T, 4, 3) F_ee's wrists and ankles in the world
 
-    def motion(self, skeleton: Skeleton, fps: float, limbs_reach: bool = True, feet_locked: bool = True) -> Motion:
+    def motion(self, skeleton: Skeleton, fps: float, limbs_reach: bool = True, feet_locked: bool = True,
+               toes_z: np.ndarray | None = None) -> Motion:
         """As a ``Motion`` on ``skeleton``; joints F_est does not predict (the hands) keep their rest
         pose. ``limbs_reach``: arms and legs moved towards F_ee's wrists and ankles
         (``end_effectors``); ``feet_locked``: then each foot held still where F_est says it is
@@ -34,4 +35,4 @@ class Estimate:
         motion = Motion(skeleton, fps, self.root, rot.quat_continuous(quats))
         if limbs_reach and self.end_effectors is not None:
             motion = reach_end_effectors(motion, self.end_effectors)
-        return lock_feet(motion, self.contact_prob) if feet_locked else motion
+        return lock_feet(motion, self.contact_prob, toes_z) if feet_locked else motion

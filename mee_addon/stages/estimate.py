@@ -79,12 +79,13 @@ def run(run: StageRun) -> dict:
     performance_start = int(np.searchsorted(model_times, times[video_performance_start] - 1e-9))
     estimator = Estimator()
     standing = standing_frames(read_calibration(run.folder), model_times, performance_start)
-    skeleton, toe_height = estimator.performer(inputs.head_pos[standing, 2])
+    skeleton = estimator.performer(inputs.head_pos[standing, 2])
+    toes_m = estimator.standing_toes_m(skeleton)
     run.report(0.2, "estimating the motion")
     estimate = estimator.estimate(inputs)
     points = world_points(run.folder)
-    # The feet's heights: holding them still moves them across the floor only.
-    sole = estimate.motion(skeleton, inputs.fps, feet_locked=False).joint_positions()[:, TOES] - [0.0, 0.0, toe_height]
+    # The feet's heights as F_est put them, before they are held and put down on this floor.
+    sole = estimate.motion(skeleton, inputs.fps, feet_locked=False).joint_positions()[:, TOES] - [0.0, 0.0, toes_m]
     # The floor follows the feet during the performance; the protocol happens at the board, on the floor.
     floor = np.zeros(inputs.num_frames)
     floor[performance_start:] = update_floor(sole[performance_start:], estimate.contact_prob[performance_start:], points)
@@ -94,7 +95,7 @@ def run(run: StageRun) -> dict:
     floor_updates = int(np.count_nonzero(np.diff(floor)))  # on F_est's clock, where each is one step
     estimate, floor = to_video_frames(estimate, floor, model_times, times)
     hold_feet = run.take.spec.hold_planted_feet
-    motion = estimate.motion(skeleton, video_inputs.fps, feet_locked=hold_feet)
+    motion = estimate.motion(skeleton, video_inputs.fps, feet_locked=hold_feet, toes_z=floor + toes_m)
     save_motion(run.output("motion_est.npz"), motion)
     run.write_npz("contacts_est.npz", time_s=times, contact_prob=estimate.contact_prob, floor_m=floor)
     return {"frames": motion.num_frames, "performer_height_m": round(skeleton.stature(), 3),
