@@ -182,7 +182,7 @@ class Estimator:
 
 def measure_speed(motion: Motion, repeat: int, threads: int = 2, weights: str | os.PathLike | None = None) -> dict:
     """Frames a second of a take's motion made from its sensors (``Estimator.estimate``, then
-    ``Estimate.motion``: the limbs' reach and the feet held) over the whole motion, median of
+    ``Estimate.motion``: the limbs' reach, the feet held and their toes put down) over the whole motion, median of
     ``repeat`` runs; and of the estimate alone."""
     import time
 
@@ -193,13 +193,14 @@ def measure_speed(motion: Motion, repeat: int, threads: int = 2, weights: str | 
     try:
         estimator = Estimator(weights)
         inputs = from_motion(motion)
-        estimator.estimate(inputs.slice(0, 200)).motion(motion.skeleton, motion.fps)  # warm-up: first calls allocate
+        toes_z = np.full(inputs.num_frames, estimator.standing_toes_m(motion.skeleton))  # on a level floor
+        estimator.estimate(inputs.slice(0, 200)).motion(motion.skeleton, motion.fps, toes_z=toes_z[:200])  # warm-up: first calls allocate
         whole, alone = [], []
         for _ in range(max(1, repeat)):
             start = time.perf_counter()
             estimate = estimator.estimate(inputs)
             estimated = time.perf_counter()
-            estimate.motion(motion.skeleton, motion.fps)
+            estimate.motion(motion.skeleton, motion.fps, toes_z=toes_z)
             whole.append(time.perf_counter() - start)
             alone.append(estimated - start)
     finally:
