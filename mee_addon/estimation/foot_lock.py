@@ -32,7 +32,6 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline
 from scipy.ndimage import gaussian_filter1d, percentile_filter
 
 from .. import rotations as rot
@@ -113,8 +112,19 @@ def bridged(held: np.ndarray, runs: list[tuple[int, int]], fps: float) -> np.nda
     for (t0, v0, d0), (t1, v1, d1) in zip(edges[0::2], edges[1::2], strict=True):
         inside = (frame > t0) & (frame < t1)
         if inside.any():
-            out[inside] = CubicHermiteSpline([t0, t1], np.stack([v0, v1]), np.stack([d0, d1]))(frame[inside])
+            out[inside] = _hermite(frame[inside], t0, t1, v0, v1, d0, d1)
     return out
+
+
+def _hermite(t: np.ndarray, t0: float, t1: float, v0: np.ndarray, v1: np.ndarray, d0: np.ndarray,
+             d1: np.ndarray) -> np.ndarray:
+    """The cubic through values ``v0``, ``v1`` with rates ``d0``, ``d1`` (per frame) at ``t0``, ``t1``,
+    at frames ``t``: written out, as a spline object per swing cost a fifth of the feet's time."""
+    span = t1 - t0
+    u = ((t - t0) / span).reshape((-1,) + (1,) * np.ndim(v0))
+    u2, u3 = u * u, u * u * u
+    return ((2 * u3 - 3 * u2 + 1) * v0 + (u3 - 2 * u2 + u) * span * d0
+            + (-2 * u3 + 3 * u2) * v1 + (u3 - u2) * span * d1)
 
 
 def stance_shifts(toes_xy: np.ndarray, runs: list[tuple[int, int]], fps: float) -> np.ndarray:
