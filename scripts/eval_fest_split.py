@@ -38,6 +38,7 @@ from mee_addon.estimation import dataset  # noqa: E402
 from mee_addon.estimation.checkpoint import DEFAULT_WEIGHTS  # noqa: E402
 from mee_addon.estimation.evaluate import evaluate_motion  # noqa: E402
 from mee_addon.estimation.infer import DEFAULT_OVERLAP, DEFAULT_SMOOTH_FRAMES, Estimator  # noqa: E402
+from mee_addon.estimation.inputs import from_motion  # noqa: E402
 from mee_addon.estimation.mirror import mirror_motion  # noqa: E402
 from mee_addon.motion import Motion, resample_motion  # noqa: E402
 from mee_addon.retarget import retarget  # noqa: E402
@@ -100,14 +101,15 @@ def main() -> int:
     args = parser.parse_args()
     models = dict(w.split("=", 1) for w in args.weights)
     mirrors = [None] if args.mirror is None else [bool(m) for m in args.mirror]
+    models_run = {(label, o, s, m): Estimator(path, overlap=o, smooth_frames=s, mirror=m)
+                  for label, path in models.items() for o in args.overlap for s in args.smooth for m in mirrors}
     estimators = {", ".join([label] + ([f"overlap {o}"] if len(args.overlap) > 1 else [])
                             + ([f"smooth {s:g}"] if len(args.smooth) > 1 else [])
                             + ([f"mirror {int(m)}"] if len(mirrors) > 1 else [])
                             + ([f"limbs reach {r}"] if len(args.reach) > 1 else [])
                             + ([f"feet held {lock}"] if len(args.lock_feet) > 1 else [])):
-                  (Estimator(path, overlap=o, smooth_frames=s, mirror=m), bool(r), bool(lock))
-                  for label, path in models.items() for o in args.overlap for s in args.smooth for m in mirrors
-                  for r in args.reach for lock in args.lock_feet}
+                  (estimator, bool(r), bool(lock))
+                  for (label, o, s, m), estimator in models_run.items() for r in args.reach for lock in args.lock_feet}
     first = next(iter(estimators))
     first_model = estimators[first][0].model
     twists = first_model.mirror_twists
@@ -135,8 +137,11 @@ def main() -> int:
             content = re.search(r"dataset-[12]_(.+?)_", Path(member.name).name).group(1)
             style = re.search(r"_([^_]+)_\d+\.bvh$", member.name).group(1)
             for name, clip in variants.items():
+                made = {}  # each model's estimate of the clip, made once and scored every way it is made into a motion
                 for label, (estimator, reach, locked) in estimators.items():
-                    metrics = evaluate_motion(estimator, clip, reach, locked)
+                    if id(estimator) not in made:
+                        made[id(estimator)] = estimator.estimate(from_motion(clip))
+                    metrics = evaluate_motion(estimator, clip, reach, locked, made[id(estimator)])
                     rows[name][label].append(metrics)
                     if name == "unseen_styles":
                         per_style[style][label].append(metrics)

@@ -15,6 +15,7 @@ from .dataset import FPS
 from .infer import Estimator
 from .inputs import from_motion
 from .metrics import motion_metrics
+from .result import Estimate
 
 
 def clip_motion(bvh: str | os.PathLike) -> Motion:
@@ -22,15 +23,20 @@ def clip_motion(bvh: str | os.PathLike) -> Motion:
     return resample_motion(retarget(read_bvh(bvh)), FPS)
 
 
-def evaluate_motion(estimator: Estimator, motion: Motion, limbs_reach: bool = True, feet_locked: bool = True) -> dict:
+def evaluate_motion(estimator: Estimator, motion: Motion, limbs_reach: bool = True, feet_locked: bool = True,
+                    estimate: Estimate | None = None) -> dict:
     """Metrics of F_est on a motion's ideal sensors (ground-truth head), over every frame, made
-    into a motion as a take's is (``Estimate.motion``)."""
-    start = time.perf_counter()
-    estimate = estimator.estimate(from_motion(motion))
-    seconds = time.perf_counter() - start
+    into a motion as a take's is (``Estimate.motion``). ``estimate``: this estimator's estimate of
+    the motion where it was already made, to score it made into a motion several ways; timed
+    (``seconds``) only where it is made here."""
+    timing = {}
+    if estimate is None:
+        start = time.perf_counter()
+        estimate = estimator.estimate(from_motion(motion))
+        timing = {"seconds": {"estimate": round(time.perf_counter() - start, 4)}}
     toes_z = np.full(motion.num_frames, estimator.standing_toes_m(motion.skeleton))
     predicted = estimate.motion(motion.skeleton, motion.fps, limbs_reach, feet_locked, toes_z).joint_positions()
-    return {**motion_metrics(predicted, motion.joint_positions(), motion.fps), "seconds": {"estimate": round(seconds, 4)}}
+    return {**motion_metrics(predicted, motion.joint_positions(), motion.fps), **timing}
 
 
 def evaluate_bvh(bvh: str | os.PathLike, head: str = "gt", weights: str | os.PathLike | None = None) -> dict:
