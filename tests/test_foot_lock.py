@@ -152,11 +152,18 @@ def test_planted_toes_that_float_are_put_down_on_the_floor_by_the_foot_alone(wal
     assert np.abs(np.diff(down[:, TOES], axis=0)).max() < np.abs(np.diff(held[:, TOES], axis=0)).max() + 0.01
 
 
-def test_a_foot_pitched_far_off_is_turned_no_further_than_the_cap(walk):
-    """A foot far off the floor has its ankle too high, not its pitch wrong: the toes are not pointed down to it."""
+def test_a_foot_pitched_far_off_is_turned_no_further_than_the_cap_and_one_farther_still_not_at_all(walk):
+    """A foot far off the floor has its ankle too high, not its pitch wrong: its toes are not pointed
+    down to it; one further off still (on the step below a floor that rose) is left as it is."""
     planted = dataset.contact_labels(walk.joint_positions(), walk.fps)
-    floating = _toes_up(walk, 30.0)
-    held = lock_feet(floating, planted.astype(float)).joint_positions()
-    down = lock_feet(floating, planted.astype(float), np.full(walk.num_frames, 0.0)).joint_positions()
-    turned = np.abs(_foot_pitch(down) - _foot_pitch(held))
-    assert np.degrees(MAX_PITCH_RAD) - 0.1 < turned[planted].max() <= np.degrees(MAX_PITCH_RAD) + 1e-6
+    truth = walk.joint_positions()
+    toes_z = np.full(walk.num_frames, np.median(truth[:, TOES, 2][planted]))
+    turned = {}
+    for degrees in (15.0, 45.0):
+        floating = _toes_up(walk, degrees)
+        held = lock_feet(floating, planted.astype(float)).joint_positions()
+        down = lock_feet(floating, planted.astype(float), toes_z).joint_positions()
+        turned[degrees] = np.abs(_foot_pitch(down) - _foot_pitch(held))[planted]
+    cap = np.degrees(MAX_PITCH_RAD)
+    assert np.median(turned[15.0]) > cap - 0.1 and turned[15.0].max() <= cap + 1e-6
+    assert np.median(turned[45.0]) < 0.1 and turned[45.0].max() <= cap + 1e-6

@@ -5,8 +5,8 @@ with the window's errors and with the head's: on the synthetic takes its stance 
 15-35 cm/s through the whole pipeline, where the performer's stood still. Here each run of
 frames where F_est says a foot is planted gets one place for that foot (where F_est put its
 toes, on average over the run), and the leg reaches it from the hip (``limb_ik``): the knee
-bends to the side it bent to, the foot keeps F_est's orientation, and only the horizontal slide
-is taken out (a leg asked to reach further than it can stops short, so the foot rises a little
+bends to the side it bent to, the foot keeps F_est's orientation (until its toes are put down,
+below), and only the horizontal slide is taken out (a leg asked to reach further than it can stops short, so the foot rises a little
 there). Between two runs, while the foot swings, the shift runs on a cubic from the one run's
 last value and rate to the next run's first, so the swing carries no jump nor kink; before the
 first run and after the last it fades out over ``FADE_S``. A frame or two F_est doubts inside a
@@ -14,8 +14,8 @@ stance (``MAX_GAP_S``) does not split it. Nothing above the hips moves, so the h
 tracking put it.
 
 Its toes are put on the floor too: F_est pitches a stance foot a few degrees off, and the
-toes float (1.8 cm over the truth's on the unseen styles with the ground-truth head, 1-5 cm through
-the pipeline). Given where they stand with the foot flat (the floor plus the performer's standing
+toes float (their height 1.8 cm from the truth's, median, on the unseen styles with the
+ground-truth head; 1-5 cm above it through the pipeline). Given where they stand with the foot flat (the floor plus the performer's standing
 toe height), each planted foot turns about its ankle towards it, by the typical pitch error over
 the stance and at most ``MAX_PITCH_RAD``, carried across swings as the slide is (``toes_down``).
 
@@ -60,11 +60,16 @@ FADE_S = 0.33
 #: 5.51 unlocked).
 MAX_SHIFT_M = 0.08
 #: The most a planted foot is pitched to put its toes on the floor (radians). F_est's stance feet
-#: are pitched a few degrees off (its toes 1.8 cm over the truth's, its ankles 0.3 cm, on the unseen
-#: styles with the ground-truth head); a foot further off has its ankle too high, and pitching it
-#: all the way points the toes: with a cap of 20 degrees the seen styles' MPJVE rose from 9.37 to
-#: 9.64 cm/s, with 10 it is 9.48 (6: 9.41), and MPJPE fell by 0.02 cm either way.
+#: are pitched a few degrees off (its toes' height 1.8 cm from the truth's, its ankles' 0.3 cm, on
+#: the unseen styles with the ground-truth head); a foot further off has its ankle too high, and
+#: pitching it all the way points the toes: read by the running median, a cap of 20 degrees raised
+#: the seen styles' MPJVE from 9.37 to 9.64 cm/s, 10 to 9.48 and 6 to 9.41, and MPJPE fell by 0.02
+#: cm each time; by the lower quartile, as shipped, 10 degrees gives 9.41. A foot off by more than
+#: ``LEFT_ALONE_FROM`` caps is not turned at all: ``toes_z`` is one floor for both feet, and a foot
+#: still on the step below after the floor rose 10 cm is 40-60 degrees off it. (Two caps left the
+#: pipeline's toes where they were on half the takes, whose ankles stand 3-4 cm too high.)
 MAX_PITCH_RAD = np.radians(10.0)
+LEFT_ALONE_FROM = 3.5
 #: How a planted foot's pitch error is read over its stance: the toes stand on the floor from the
 #: foot flat to the toes' push-off and are up only after the heel strikes, so the error is the
 #: running lower quartile over ``SETTLE_SPAN_S`` (longer than a step's stance), smoothed by a
@@ -138,21 +143,23 @@ def stance_shifts(toes_xy: np.ndarray, runs: list[tuple[int, int]], fps: float) 
 
 
 def settling(excess: np.ndarray, runs: list[tuple[int, int]], fps: float, cap: float) -> np.ndarray:
-    """(T,) change per frame that takes a planted foot's ``excess`` (how far it is from standing
-    flat on the floor) out over each run, carried across the swings (``bridged``) and cut to
-    ``cap``. Only its typical value is taken (``SETTLE_PERCENTILE``): a heel that lifts within a
-    stance still lifts, and a stance that lasts a whole take follows the floor and the body as they
-    change."""
+    """(T,) the correction at each frame (in ``excess``'s unit) that takes a planted foot's
+    ``excess`` (how far it is from standing flat on the floor) out over each run, carried across the
+    swings (``bridged``) and cut to ``cap``; none where the foot is off by more than
+    ``LEFT_ALONE_FROM`` caps. Only its typical value is taken (``SETTLE_PERCENTILE``): a heel that
+    lifts within a stance still lifts, and a stance that lasts a whole take follows the floor and
+    the body as they change."""
     held = np.zeros(len(excess))
     size = int(round(SETTLE_SPAN_S * fps)) | 1
     for a, b in runs:
         typical = percentile_filter(excess[a:b + 1], SETTLE_PERCENTILE, size=size, mode="reflect")
+        typical[np.abs(typical) > LEFT_ALONE_FROM * cap] = 0.0
         held[a:b + 1] = -gaussian_filter1d(typical, SETTLE_SMOOTH_S * fps, mode="nearest")
     return np.clip(bridged(held, runs, fps), -cap, cap)
 
 
 def _rate(shift: np.ndarray, a: int, b: int) -> np.ndarray:
-    """The shift's change per frame from ``a`` to ``b`` (clamped into the take), zero for a frame alone."""
+    """A correction's change per frame from ``a`` to ``b`` (clamped into the take), zero for a frame alone."""
     a, b = max(a, 0), min(b, len(shift) - 1)
     return (shift[b] - shift[a]) / (b - a) if b > a else np.zeros(shift.shape[1:])
 

@@ -27,7 +27,8 @@ class Estimate:
         """As a ``Motion`` on ``skeleton``; joints F_est does not predict (the hands) keep their rest
         pose. ``limbs_reach``: arms and legs moved towards F_ee's wrists and ankles
         (``end_effectors``); ``feet_locked``: then each foot held still where F_est says it is
-        planted (``foot_lock``)."""
+        planted (``foot_lock``), and given ``toes_z`` (T,), where the toes stand with the foot
+        flat on the floor, its toes put down there (ignored when the feet are not held)."""
         frames = len(self.root)
         quats = np.zeros((frames, skeleton.num_joints, 4))
         quats[..., 3] = 1.0
