@@ -6,8 +6,8 @@ with the window's errors and with the head's: on the synthetic takes its stance 
 frames where F_est says a foot is planted gets one place for that foot (where F_est put its
 toes, on average over the run), and the leg reaches it from the hip (``limb_ik``): the knee
 bends to the side it bent to, the foot keeps F_est's orientation (until its toes are put down,
-below), and only the horizontal slide is taken out (a leg asked to reach further than it can stops short, so the foot rises a little
-there). Between two runs, while the foot swings, the shift runs on a cubic from the one run's
+below), and only the horizontal slide is taken out (a leg asked to reach further than it can
+stops short, so the foot rises a little there). Between two runs, while the foot swings, the shift runs on a cubic from the one run's
 last value and rate to the next run's first, so the swing carries no jump nor kink; before the
 first run and after the last it fades out over ``FADE_S``. A frame or two F_est doubts inside a
 stance (``MAX_GAP_S``) does not split it. Nothing above the hips moves, so the head stays where
@@ -15,9 +15,10 @@ tracking put it.
 
 Its toes are put on the floor too: F_est pitches a stance foot a few degrees off, and the
 toes float (their height 1.8 cm from the truth's, median, on the unseen styles with the
-ground-truth head; 1-5 cm above it through the pipeline). Given where they stand with the foot flat (the floor plus the performer's standing
-toe height), each planted foot turns about its ankle towards it, by the typical pitch error over
-the stance and at most ``MAX_PITCH_RAD``, carried across swings as the slide is (``toes_down``).
+ground-truth head; 1-5 cm above it through the pipeline). Given where they stand with the foot
+flat (the floor plus the performer's standing toe height), each planted foot turns about its
+ankle towards it, by the typical pitch error over the stance and at most ``MAX_PITCH_RAD``,
+carried across swings as the slide is (``toes_down``).
 
 A run's place is known only once the run ends, so unlike F_est's windows (``Estimator.
 frames_until_final``) a stream would hold a planted foot's frames until it lifts.

@@ -182,8 +182,8 @@ class Estimator:
 
 def measure_speed(motion: Motion, repeat: int, threads: int = 2, weights: str | os.PathLike | None = None) -> dict:
     """Frames a second of a take's motion made from its sensors (``Estimator.estimate``, then
-    ``Estimate.motion``: the limbs' reach, the feet held and their toes put down) over the whole motion, median of
-    ``repeat`` runs; and of the estimate alone."""
+    ``Estimate.motion``: the limbs' reach, the feet held and their toes put down) over the whole
+    motion, median of ``repeat`` runs; and of the estimate alone."""
     import time
 
     from .inputs import from_motion
