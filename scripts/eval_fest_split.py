@@ -1,7 +1,8 @@
 """F_est on both validation sets, ground-truth head: markdown tables of the metrics.
 
 Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--smooth S ...] [--mirror 0|1 ...]
-                                         [--reach 0|1 ...] [--lock-feet 0|1 ...] [--other-body] [--mirrored]
+                                         [--reach 0|1 ...] [--lock-feet 0|1 ...] [--watch-paths 0|1 ...]
+                                         [--watches ideal|noisy ...] [--other-body] [--mirrored]
                                          [--archive FILE] [--out TABLE.md] [--json]
 Reads the validation clips straight from the archive (the fixed split of
 ``mee_addon.estimation.dataset``: unseen styles, then other takes of seen styles), synthesises
@@ -10,7 +11,11 @@ frames of each set. ``--overlap`` scores each model with that many windows blend
 ``--smooth`` with its output smoothed over that many frames (a Gaussian's standard deviation),
 ``--mirror`` with (1) or without (0) its mirror image averaged in (default: as the estimate stage),
 ``--reach`` with (1, as a take's motion) or without (0) its limbs moved towards F_ee's ends
-(``end_effectors``), ``--lock-feet`` with (1) or without (0) its planted feet held (``foot_lock``);
+(``end_effectors``), ``--lock-feet`` with (1) or without (0) its planted feet held (``foot_lock``),
+``--watch-paths`` with (1) or without (0) its wrists on the paths their watches' accelerations
+say (``watch_paths``); ``--watches noisy`` reads the watches as training
+simulates real ones (``train.SensorNoise``: heading, drift, tilt, bias, noise, dropouts; the same
+errors for every model) instead of their ideal signals;
 ``--other-body`` also scores the unseen styles performed by a body unlike the archive's
 performer (``OTHER_BODY``: taller, longer legs, shorter arms), the clips' own rotations on it;
 ``--mirrored`` performed left-handed, as their mirror images (``estimation.mirror``).
@@ -25,11 +30,13 @@ import json
 import re
 import sys
 import tarfile
+import zlib
 from collections import defaultdict
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -38,8 +45,9 @@ from mee_addon.estimation import dataset  # noqa: E402
 from mee_addon.estimation.checkpoint import DEFAULT_WEIGHTS  # noqa: E402
 from mee_addon.estimation.evaluate import evaluate_motion  # noqa: E402
 from mee_addon.estimation.infer import DEFAULT_OVERLAP, DEFAULT_SMOOTH_FRAMES, Estimator  # noqa: E402
-from mee_addon.estimation.inputs import from_motion  # noqa: E402
+from mee_addon.estimation.inputs import SensorInputs, from_motion  # noqa: E402
 from mee_addon.estimation.mirror import mirror_motion  # noqa: E402
+from mee_addon.estimation.train import SensorNoise, watch_errors  # noqa: E402
 from mee_addon.motion import Motion, resample_motion  # noqa: E402
 from mee_addon.retarget import retarget  # noqa: E402
 from mee_addon.skeleton import SMPL_JOINTS  # noqa: E402
@@ -59,6 +67,14 @@ def other_body(motion: Motion) -> Motion:
     feet = [SMPL_JOINTS.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
     lift = motion.joint_positions()[:, feet, 2].min() - moved.joint_positions()[:, feet, 2].min()
     return replace(moved, root_translation=moved.root_translation + [0.0, 0.0, lift])
+
+
+def noisy_watches(inputs: SensorInputs, seed: int) -> SensorInputs:
+    """The clip's watches as training simulates real ones, the whole clip as one window."""
+    gen = torch.Generator().manual_seed(seed)
+    rot, acc = watch_errors(torch.from_numpy(inputs.wrist_rot[None]).float(), torch.from_numpy(inputs.wrist_acc[None]).float(),
+                            SensorNoise(), gen)
+    return replace(inputs, wrist_rot=rot[0].double().numpy(), wrist_acc=acc[0].double().numpy())
 
 
 KEYS = ("mpjpe_cm", "rmpjpe_cm", "root_pe_cm", "mpjve_cms", "jitter", "jitter_gt", "wrist_pe_cm")
@@ -91,6 +107,11 @@ def main() -> int:
                         help="1: limbs moved towards F_ee's wrists and ankles, as in a take's motion (default); 0: not")
     parser.add_argument("--lock-feet", nargs="+", type=int, choices=(0, 1), default=[1],
                         help="1: planted feet held still, as in a take's motion (default); 0: F_est's output as it is")
+    parser.add_argument("--watch-paths", nargs="+", type=int, choices=(0, 1), default=[1],
+                        help="1: the wrists on the paths their watches' accelerations say, as in a take's motion "
+                             "(default); 0: not")
+    parser.add_argument("--watches", nargs="+", choices=("ideal", "noisy"), default=["ideal"],
+                        help="the watches' signals: ideal (default) or with real watches' errors as training simulates them")
     parser.add_argument("--other-body", action="store_true", help="also score the unseen styles on another body")
     parser.add_argument("--mirrored", action="store_true",
                         help="also score the unseen styles performed left-handed (their mirror images; the first "
@@ -107,9 +128,12 @@ def main() -> int:
                             + ([f"smooth {s:g}"] if len(args.smooth) > 1 else [])
                             + ([f"mirror {int(m)}"] if len(mirrors) > 1 else [])
                             + ([f"limbs reach {r}"] if len(args.reach) > 1 else [])
-                            + ([f"feet held {lock}"] if len(args.lock_feet) > 1 else [])):
-                  (estimator, bool(r), bool(lock))
-                  for (label, o, s, m), estimator in models_run.items() for r in args.reach for lock in args.lock_feet}
+                            + ([f"feet held {lock}"] if len(args.lock_feet) > 1 else [])
+                            + ([f"watch paths {on}"] if len(args.watch_paths) > 1 else [])
+                            + ([f"{w} watches"] if len(args.watches) > 1 else [])):
+                  (estimator, bool(r), bool(lock), bool(on), w)
+                  for (label, o, s, m), estimator in models_run.items() for r in args.reach for lock in args.lock_feet
+                  for on in args.watch_paths for w in args.watches}
     first = next(iter(estimators))
     first_model = estimators[first][0].model
     twists = first_model.mirror_twists
@@ -137,11 +161,15 @@ def main() -> int:
             content = re.search(r"dataset-[12]_(.+?)_", Path(member.name).name).group(1)
             style = re.search(r"_([^_]+)_\d+\.bvh$", member.name).group(1)
             for name, clip in variants.items():
+                sensors = {"ideal": from_motion(clip)}
+                if "noisy" in args.watches:
+                    sensors["noisy"] = noisy_watches(sensors["ideal"], seed=zlib.crc32(f"{name} {member.name}".encode()))
                 made = {}  # each model's estimate of the clip, made once and scored every way it is made into a motion
-                for label, (estimator, reach, locked) in estimators.items():
-                    if id(estimator) not in made:
-                        made[id(estimator)] = estimator.estimate(from_motion(clip))
-                    metrics = evaluate_motion(estimator, clip, reach, locked, made[id(estimator)])
+                for label, (estimator, reach, locked, on, watches) in estimators.items():
+                    key = (estimator.path, estimator.overlap, estimator.smooth_frames, estimator.mirror, watches)
+                    if key not in made:
+                        made[key] = estimator.estimate(sensors[watches])
+                    metrics = evaluate_motion(estimator, clip, reach, locked, made[key], on)
                     rows[name][label].append(metrics)
                     if name == "unseen_styles":
                         per_style[style][label].append(metrics)

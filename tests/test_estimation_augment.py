@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from mee_addon.estimation.mirror import MIRROR, reflect_rotations
-from mee_addon.estimation.train import SensorNoise, _dropouts, _tracking_errors, _watch_errors, recipe_with
+from mee_addon.estimation.train import SensorNoise, _dropouts, _tracking_errors, recipe_with, watch_errors
 from mee_addon.estimation.windows import MARGIN, SEGMENTS, MotionAugment, WindowSource, body_scales
 from mee_addon.skeleton import SMPL_JOINTS
 
@@ -112,7 +112,7 @@ def test_a_tilted_watch_reports_gravity_it_should_have_removed():
     b, w = 2000, 40
     still = torch.eye(3).expand(b, w, 2, 3, 3)
     noise = SensorNoise(0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, (2, 10), 0.0, 0.0)
-    rot, acc = _watch_errors(still, torch.zeros(b, w, 2, 3), noise, torch.Generator().manual_seed(2))
+    rot, acc = watch_errors(still, torch.zeros(b, w, 2, 3), noise, torch.Generator().manual_seed(2))
     tilt = torch.rad2deg(torch.arccos(rot[..., 2, 2].clamp(max=1.0)))
     leak = acc.norm(dim=-1)
     assert torch.allclose(leak, 2 * 9.81 * torch.sin(torch.deg2rad(tilt) / 2), atol=1e-3)  # gravity turned by the tilt

@@ -22,6 +22,7 @@ from mee_addon.estimation.infer import Estimator, window_starts, window_weights
 from mee_addon.estimation.inputs import from_motion
 from mee_addon.estimation.metrics import motion_metrics
 from mee_addon.estimation.mirror import MIRROR, convention_twists, mirror_motion
+from mee_addon.estimation.train import SensorNoise, watch_errors
 from mee_addon.evaluation import evaluate_take
 from mee_addon.imu_acceleration import finite_difference_acceleration
 from mee_addon.interpolation import Interpolation
@@ -29,6 +30,7 @@ from mee_addon.motion import Motion, resample_motion
 from mee_addon.motion_io import load_motion
 from mee_addon.progress import silent
 from mee_addon.retarget import retarget
+from mee_addon.skeleton import WRISTS
 from mee_addon.stages import run_stage
 from mee_addon.take import write_take
 
@@ -337,3 +339,25 @@ def test_the_estimate_s_planted_toes_are_put_down_where_the_performer_s_stood(es
         predicted = estimate.motion(motion.skeleton, motion.fps, toes_z=toes_z if flat else None).joint_positions()
         off[flat] = 100 * np.median(np.abs(predicted[:, TOES, 2] - truth)[planted])
     assert off[True] < 0.75 * off[False]
+
+
+@pytest.mark.parametrize("clip", sorted(BOUNDS))
+def test_the_wrists_move_as_their_watches_say(estimator, validation_motions, clip):
+    """F_est's wrists' velocity errs the most of any joint's but the feet's; on the paths their
+    watches' accelerations say (watches that err as training simulates real ones) the motion is
+    closer and moves more like the performer's."""
+    motion = validation_motions[clip]
+    inputs = from_motion(motion)
+    gen = torch.Generator().manual_seed(3)
+    rot, acc = watch_errors(torch.from_numpy(inputs.wrist_rot[None]).float(), torch.from_numpy(inputs.wrist_acc[None]).float(),
+                            SensorNoise(), gen)
+    noisy = dataclasses.replace(inputs, wrist_rot=rot[0].double().numpy(), wrist_acc=acc[0].double().numpy())
+    estimate = estimator.estimate(noisy)
+    truth = motion.joint_positions()
+    made = {on: estimate.motion(motion.skeleton, motion.fps, wrists_follow_watches=on).joint_positions() for on in (False, True)}
+    scores = {on: motion_metrics(p, truth, motion.fps) for on, p in made.items()}
+    wrist_ve = {on: np.linalg.norm(np.diff(p[:, list(WRISTS)] - truth[:, list(WRISTS)], axis=0), axis=-1).mean() * motion.fps
+                for on, p in made.items()}
+    assert wrist_ve[True] < 0.8 * wrist_ve[False], wrist_ve
+    assert scores[True]["mpjve_cms"] < scores[False]["mpjve_cms"] - 1.0
+    assert scores[True]["mpjpe_cm"] < scores[False]["mpjpe_cm"]

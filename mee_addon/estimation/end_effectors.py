@@ -11,7 +11,8 @@ body's, so only the slowly varying part of the difference is taken (a Gaussian o
 whole the unseen styles' MPJVE rose from 21.1 to 22.7 cm/s. Low-passed over 4 frames, with the
 feet held after it (``foot_lock``), the unseen styles' MPJPE is 4.56 cm against 5.45 with the
 feet held alone, MPJVE 20.7 against 21.0, the seen styles' 2.21 against 2.40 (weights README,
-*Limbs that reach F_ee's ends, and planted feet held still*).
+*Limbs that reach F_ee's ends, and planted feet held still*). The wrists' targets are then moved
+along the paths their watches' accelerations say (``watch_paths``), so each arm reaches once.
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from ..motion import Motion
-from ..skeleton import END_EFFECTORS, SMPL_JOINTS
+from ..skeleton import END_EFFECTORS, SMPL_JOINTS, WRISTS
 from .limb_ik import reach
+from .watch_paths import watch_paths
 
 #: The limb (root, middle, end joints) that ends at each of F_ee's ``END_EFFECTORS``.
 LIMB_OF_END = {
@@ -33,11 +35,18 @@ LIMB_OF_END = {
 CORRECTION_SMOOTH_S = 4 / 30
 
 
-def reach_end_effectors(motion: Motion, end_effectors: np.ndarray) -> Motion:
+def reach_end_effectors(motion: Motion, end_effectors: np.ndarray | None, wrist_acc: np.ndarray | None = None) -> Motion:
     """``motion`` with its wrists and ankles moved towards F_ee's (T, 4, 3, world; ``END_EFFECTORS``'
-    order) by the slowly varying part of the difference."""
+    order) by the slowly varying part of the difference, then, given the watches' accelerations
+    (T, 2, 3, world), its wrists along the paths those say (``watch_paths``). Either may be None;
+    the arms and legs reach all their targets at once."""
     transforms = motion.global_transforms()
     pos = transforms[0]
     ends = list(END_EFFECTORS)
-    difference = gaussian_filter1d(end_effectors - pos[:, ends], CORRECTION_SMOOTH_S * motion.fps, axis=0, mode="nearest")
-    return reach(motion, {LIMB_OF_END[end]: pos[:, end] + difference[:, k] for k, end in enumerate(ends)}, transforms)
+    targets = pos[:, ends]
+    if end_effectors is not None:
+        targets = targets + gaussian_filter1d(end_effectors - targets, CORRECTION_SMOOTH_S * motion.fps, axis=0, mode="nearest")
+    if wrist_acc is not None:
+        wrists = [ends.index(w) for w in WRISTS]
+        targets[:, wrists] = watch_paths(targets[:, wrists], wrist_acc, motion.fps)
+    return reach(motion, {LIMB_OF_END[end]: targets[:, k] for k, end in enumerate(ends)}, transforms)

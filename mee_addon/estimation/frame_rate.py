@@ -50,11 +50,14 @@ def to_model_clock(inputs: SensorInputs, times: np.ndarray) -> tuple[SensorInput
 
 
 def to_video_frames(estimate: Estimate, floor: np.ndarray, model_times: np.ndarray,
-                    times: np.ndarray) -> tuple[Estimate, np.ndarray]:
-    """An estimate and its floor heights made on F_est's clock, on the video frames ``times``."""
+                    times: np.ndarray, sensors: SensorInputs) -> tuple[Estimate, np.ndarray]:
+    """An estimate and its floor heights made on F_est's clock, on the video frames ``times``,
+    where ``sensors`` were read: the wrists are fitted to their watches' accelerations there, not
+    to resampled copies."""
     if len(model_times) == len(times) and np.array_equal(model_times, times):
         return estimate, floor
     at = Interpolation.between(model_times, times)
     ends = None if estimate.end_effectors is None else at.linear(estimate.end_effectors)
-    resampled = Estimate(at.linear(estimate.root), at.slerp_matrices(estimate.rotations), at.linear(estimate.contact_prob), ends)
+    resampled = Estimate(at.linear(estimate.root), at.slerp_matrices(estimate.rotations), at.linear(estimate.contact_prob), ends,
+                         sensors.wrist_acc)
     return resampled, at.linear(floor)

@@ -153,7 +153,7 @@ class Estimator:
                                 for a in (root, sixd, ends))
         rotations = rt.sixd_to_matrix(torch.from_numpy(sixd)).numpy()
         contact = torch.sigmoid(logits / total[:, None]).double().numpy()
-        return Estimate(root, rotations, contact, ends if self.model.cfg.two_stage else None)
+        return Estimate(root, rotations, contact, ends if self.model.cfg.two_stage else None, inputs.wrist_acc)
 
     def _windows(self, head_pos: torch.Tensor, head_rot: torch.Tensor, wrist_rot: torch.Tensor,
                  wrist_acc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:

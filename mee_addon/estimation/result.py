@@ -21,19 +21,24 @@ class Estimate:
     rotations: np.ndarray  # (T, 22, 3, 3) local rotations, the root's in the world
     contact_prob: np.ndarray  # (T, 2) left, right foot
     end_effectors: np.ndarray | None = None  # (T, 4, 3) F_ee's wrists and ankles in the world
+    wrist_acc: np.ndarray | None = None  # (T, 2, 3) the watches' world accelerations it read, m/s^2
 
     def motion(self, skeleton: Skeleton, fps: float, limbs_reach: bool = True, feet_locked: bool = True,
-               toes_z: np.ndarray | None = None) -> Motion:
+               toes_z: np.ndarray | None = None, wrists_follow_watches: bool = True) -> Motion:
         """As a ``Motion`` on ``skeleton``; joints F_est does not predict (the hands) keep their rest
         pose. ``limbs_reach``: arms and legs moved towards F_ee's wrists and ankles
-        (``end_effectors``); ``feet_locked``: then each foot held still where F_est says it is
-        planted (``foot_lock``), and given ``toes_z`` (T,), where the toes stand with the foot
-        flat on the floor, its toes put down there (ignored when the feet are not held)."""
+        (``end_effectors``); ``wrists_follow_watches``: then the wrists along the paths the
+        watches' accelerations say (``watch_paths``); ``feet_locked``: then each foot held still
+        where F_est says it is planted (``foot_lock``), and given ``toes_z`` (T,), where the toes
+        stand with the foot flat on the floor, its toes put down there (ignored when the feet are
+        not held)."""
         frames = len(self.root)
         quats = np.zeros((frames, skeleton.num_joints, 4))
         quats[..., 3] = 1.0
         quats[:, : self.rotations.shape[1]] = rot.matrix_to_quat(self.rotations)
         motion = Motion(skeleton, fps, self.root, rot.quat_continuous(quats))
-        if limbs_reach and self.end_effectors is not None:
-            motion = reach_end_effectors(motion, self.end_effectors)
+        ends = self.end_effectors if limbs_reach else None
+        wrist_acc = self.wrist_acc if wrists_follow_watches else None
+        if ends is not None or wrist_acc is not None:
+            motion = reach_end_effectors(motion, ends, wrist_acc)
         return lock_feet(motion, self.contact_prob, toes_z) if feet_locked else motion

@@ -169,7 +169,7 @@ def _about_z(angle: torch.Tensor) -> torch.Tensor:
     return rt.axis_angle_to_matrix(angle[..., None] * torch.tensor([0.0, 0.0, 1.0]))
 
 
-def _watch_errors(wrist_rot: torch.Tensor, acc: torch.Tensor, noise: SensorNoise, gen: torch.Generator):
+def watch_errors(wrist_rot: torch.Tensor, acc: torch.Tensor, noise: SensorNoise, gen: torch.Generator):
     """The watches' rotations (B, W, 2, 3, 3) and world accelerations (B, W, 2, 3) as real ones report them."""
     b, w = acc.shape[:2]
     seconds = (torch.arange(w) - (w - 1) / 2) / FPS
@@ -237,7 +237,7 @@ def simulate(batch: dict[str, torch.Tensor], cfg: ModelConfig, gen: torch.Genera
         local[:, :, 0] = turn[:, 0] @ local[:, :, 0]
     head_pos, head_rot, wrist_rot = pos[:, :, HEAD], glob[:, :, 0], glob[:, :, 1:]
     if gen is not None:
-        wrist_rot, acc = _watch_errors(wrist_rot, acc, noise, gen)
+        wrist_rot, acc = watch_errors(wrist_rot, acc, noise, gen)
         head_rot = head_rot @ _random_rotations((b, 1), noise.head_rot_error_deg, gen)
         head_pos = head_pos + torch.randn(head_pos.shape, generator=gen) * noise.head_pos_noise_m
         head_pos = head_pos + _tracking_errors(head_pos.shape, noise, gen)

@@ -93,7 +93,7 @@ def run(run: StageRun) -> dict:
         run.report(0.6, "estimating again on the updated floor")
         estimate = estimator.estimate(inputs, floor)
     floor_updates = int(np.count_nonzero(np.diff(floor)))  # on F_est's clock, where each is one step
-    estimate, floor = to_video_frames(estimate, floor, model_times, times)
+    estimate, floor = to_video_frames(estimate, floor, model_times, times, video_inputs)
     hold_feet = run.take.spec.hold_planted_feet
     motion = estimate.motion(skeleton, video_inputs.fps, feet_locked=hold_feet, toes_z=floor + toes_m)
     save_motion(run.output("motion_est.npz"), motion)

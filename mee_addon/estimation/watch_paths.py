@@ -1,0 +1,91 @@
+"""Wrists moved along the paths their watches' accelerations say.
+
+F_est reads each watch's world acceleration, but only as one of 62 inputs to a pose; what the
+acceleration says of the wrist's own path is left unused. On the unseen styles (ground-truth
+head, run M) the wrists' velocity was 32 cm/s off, the largest of any joint's after the feet.
+Integrated twice an accelerometer drifts, so neither source does alone: here the wrist's path
+is the one closest to F_est's whose acceleration, derived as the watches' is (supplement
+equation 3 at F_est's step, then the watches' moving average: ``dataset.wrist_acceleration``),
+matches the watch's. That is one banded least-squares problem per take, whose weight
+(``ACCELERATION_WEIGHT``) puts the crossover at about half a hertz: slower than that the path
+is F_est's, faster it is the watch's. The correction is smoothed over ``SMOOTH_FRAMES`` frames,
+where the acceleration's white noise would otherwise come through, and each arm then reaches
+its wrist's new place (``end_effectors``, ``limb_ik``).
+
+Run M on the unseen styles, ground-truth head, watches that err as training simulates real
+ones (``train.SensorNoise``), the shipped smoothing: MPJVE 20.9 -> 19.6 cm/s, MPJPE 4.58 -> 4.48 cm,
+wrists 6.7 -> 6.0 cm; through the whole pipeline on eight synthetic takes (SLAM head) MPJVE
+32.1 -> 29.8 cm/s (weights README, *Wrists on their watches' paths*).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.ndimage import gaussian_filter1d
+from scipy.sparse.linalg import splu
+
+from ..imu_acceleration import ACCEL_STEP
+from .dataset import FPS, acceleration_window
+
+#: Weight (s⁴) of the acceleration's misfit against the path's distance from F_est's: their
+#: terms balance where the operator's gain, about ω², is its inverse square root, at ω = 3.2
+#: rad/s (0.5 Hz). Tried on the unseen styles (unsmoothed output; watches with 0.15 m/s² of noise
+#: before the moving average, tilted, biased and drifting), with ``SMOOTH_FRAMES``: 0.03 (0.67 Hz)
+#: gave MPJVE 18.9 cm/s, this 19.0, the seen styles 8.0 both (from 8.7); without it 0.003 (0.37 Hz)
+#: 19.3, this 19.1. Ideal watches favour more (0.1: 18.4 against 18.7), noisier ones less (white
+#: noise after the average: 0.03 gave 19.4 against this 19.3).
+ACCELERATION_WEIGHT = 0.01
+#: The correction's Gaussian smoothing (frames at F_est's rate): with white noise after the moving
+#: average (0.15 m/s², as training adds it) the unseen styles' MPJVE was 22.2 cm/s without it,
+#: worse than F_est's own 20.7, and 19.3 with it.
+SMOOTH_FRAMES = 1.0
+
+
+def acceleration_operator(frames: int, fps: float) -> sp.csc_matrix:
+    """The linear map (frames x frames) from a path to its acceleration as the watches report it:
+    equation 3's central difference with its edges held, then the centred moving average that
+    shrinks near the ends (``imu_acceleration``, ``capture.imu_stream.smooth_acceleration``)."""
+    step = max(1, round(ACCEL_STEP * fps / FPS))
+    t = np.arange(frames)
+    centre = np.clip(t, step, frames - step - 1)
+    scale = (fps / step) ** 2
+    difference = sp.csr_matrix((np.tile([scale, scale, -2.0 * scale], frames),
+                                (np.repeat(t, 3), np.stack([centre - step, centre + step, centre], axis=1).ravel())),
+                               shape=(frames, frames))
+    half = acceleration_window(fps) // 2
+    reach_t = np.minimum(half, np.minimum(t, frames - 1 - t))
+    offsets = np.arange(-half, half + 1)
+    rows, cols = np.broadcast_arrays(t[:, None], t[:, None] + offsets)
+    keep = np.abs(offsets)[None, :] <= reach_t[:, None]
+    values = np.broadcast_to(1.0 / (2 * reach_t[:, None] + 1), keep.shape)
+    average = sp.csr_matrix((values[keep], (rows[keep], cols[keep])), shape=(frames, frames))
+    return (average @ difference).tocsc()
+
+
+def measured_frames(acceleration: np.ndarray) -> np.ndarray:
+    """(T,) frames where a watch's acceleration (T, 3) is its own: not a repeat of the frame
+    before, as where the recording ended early and calibration held its last value."""
+    repeated = np.zeros(len(acceleration), dtype=bool)
+    repeated[1:] = np.all(acceleration[1:] == acceleration[:-1], axis=-1)
+    return ~repeated
+
+
+def watch_paths(paths: np.ndarray, accelerations: np.ndarray, fps: float) -> np.ndarray:
+    """Wrist paths (T, K, 3, world) as close to ``paths`` as their accelerations let them be
+    while matching ``accelerations`` (T, K, 3, world, m/s², as ``SensorInputs.wrist_acc``)."""
+    frames = len(paths)
+    if frames <= 2 * max(1, round(ACCEL_STEP * fps / FPS)) + 1:
+        return paths
+    operator = acceleration_operator(frames, fps)
+    fitted = np.array(paths, dtype=np.float64)
+    solved: dict[bytes, tuple[sp.spmatrix, object]] = {}  # the watches usually share their measured frames
+    for k in range(paths.shape[1]):
+        measured = measured_frames(accelerations[:, k])
+        if measured.tobytes() not in solved:
+            weighted = (operator.T @ sp.diags(ACCELERATION_WEIGHT * measured.astype(float))).tocsr()
+            solved[measured.tobytes()] = weighted, splu((weighted @ operator + sp.identity(frames)).tocsc())
+        weighted, normal = solved[measured.tobytes()]
+        correction = normal.solve(np.asarray(weighted @ (accelerations[:, k] - operator @ paths[:, k])))
+        fitted[:, k] += gaussian_filter1d(correction, SMOOTH_FRAMES * fps / FPS, axis=0, mode="nearest")
+    return fitted

@@ -1,0 +1,67 @@
+"""Wrists on the paths their watches' accelerations say."""
+
+import numpy as np
+from conftest import BANDAI_DIR
+
+from mee_addon.bvh import read_bvh
+from mee_addon.estimation import dataset
+from mee_addon.estimation.end_effectors import reach_end_effectors
+from mee_addon.estimation.watch_paths import acceleration_operator, watch_paths
+from mee_addon.motion import resample_motion
+from mee_addon.retarget import retarget
+from mee_addon.skeleton import WRISTS
+
+FPS = dataset.FPS
+
+
+def _walk():
+    return resample_motion(retarget(read_bvh(BANDAI_DIR / "dataset-1_walk_happy_002.bvh")), FPS)
+
+
+def _rms_velocity(path: np.ndarray, truth: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum((np.diff(path, axis=0) - np.diff(truth, axis=0)) ** 2, axis=-1))) * FPS)
+
+
+def test_the_operator_derives_the_watches_acceleration_as_training_does():
+    positions = np.random.default_rng(0).normal(size=(120, 22, 3))
+    operator = acceleration_operator(120, FPS)
+    assert np.allclose(operator @ positions[:, WRISTS[1]], dataset.wrist_acceleration(positions, FPS)[:, 1], atol=1e-9)
+
+
+def test_a_fast_wobble_is_taken_out_and_a_slow_offset_left_to_f_est():
+    """Above about half a hertz the watch decides the path, below it F_est does."""
+    truth = _walk().joint_positions()[:, WRISTS]
+    acceleration = dataset.wrist_acceleration(_walk().joint_positions(), FPS)
+    t = np.arange(len(truth))[:, None, None] / FPS
+    wobble = 0.04 * np.sin(2 * np.pi * 2.0 * t) * np.array([1.0, 0.5, 0.2])
+    fitted = watch_paths(truth + wobble, acceleration, FPS)
+    assert _rms_velocity(fitted, truth) < 0.3 * _rms_velocity(truth + wobble, truth)
+    drift = 0.05 * np.sin(2 * np.pi * 0.05 * t) * np.array([1.0, 1.0, 0.0])
+    kept = watch_paths(truth + drift, acceleration, FPS) - truth
+    assert np.median(np.linalg.norm(kept, axis=-1) / np.linalg.norm(drift, axis=-1).clip(1e-3)) > 0.8
+
+
+def test_frames_past_a_watch_s_recording_keep_f_est_s_wrist():
+    """Calibration holds a watch's last value beyond its recording; a held acceleration says nothing."""
+    truth = _walk().joint_positions()[:, WRISTS]
+    acceleration = dataset.wrist_acceleration(_walk().joint_positions(), FPS)
+    end = len(truth) // 2
+    acceleration[end:, 0] = acceleration[end - 1, 0]
+    t = np.arange(len(truth))[:, None] / FPS
+    estimated = truth + 0.03 * np.sin(2 * np.pi * 2.0 * t)[:, None]
+    fitted = watch_paths(estimated, acceleration, FPS)
+    beyond = slice(end + 15, None)
+    assert np.abs(fitted[beyond, 0] - estimated[beyond, 0]).max() < 0.005
+    assert _rms_velocity(fitted[beyond, 1], truth[beyond, 1]) < 0.3 * _rms_velocity(estimated[beyond, 1], truth[beyond, 1])
+
+
+def test_the_arms_reach_the_watches_paths_and_nothing_else_moves():
+    motion = _walk()
+    truth = motion.joint_positions()
+    acceleration = dataset.wrist_acceleration(truth, FPS)
+    followed = reach_end_effectors(motion, None, acceleration + 0.3 * np.sin(np.arange(motion.num_frames) / 3.0)[:, None, None])
+    moved = np.linalg.norm(followed.joint_positions() - truth, axis=-1).max(axis=0)
+    arms = {WRISTS[0], WRISTS[1], WRISTS[0] - 2, WRISTS[1] - 2}  # the wrists and the elbows
+    assert all(moved[j] < 1e-9 for j in range(22) if j not in arms)
+    assert moved[WRISTS[0]] > 0.005
+
