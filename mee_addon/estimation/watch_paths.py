@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import solveh_banded
 from scipy.ndimage import gaussian_filter1d
-from scipy.sparse.linalg import splu
 
 from ..imu_acceleration import ACCEL_STEP
 from .dataset import FPS, acceleration_window
@@ -46,7 +46,7 @@ def acceleration_operator(frames: int, fps: float) -> sp.csc_matrix:
     """The linear map (frames x frames) from a path to its acceleration as the watches report it:
     equation 3's central difference with its edges held, then the centred moving average that
     shrinks near the ends (``imu_acceleration``, ``capture.imu_stream.smooth_acceleration``)."""
-    step = max(1, round(ACCEL_STEP * fps / FPS))
+    step = _step(fps)
     t = np.arange(frames)
     centre = np.clip(t, step, frames - step - 1)
     scale = (fps / step) ** 2
@@ -63,6 +63,11 @@ def acceleration_operator(frames: int, fps: float) -> sp.csc_matrix:
     return (average @ difference).tocsc()
 
 
+def _step(fps: float) -> int:
+    """Equation 3's step in frames at ``fps``: ``ACCEL_STEP`` at F_est's rate, the same time at any."""
+    return max(1, round(ACCEL_STEP * fps / FPS))
+
+
 def measured_frames(acceleration: np.ndarray) -> np.ndarray:
     """(T,) frames where a watch's acceleration (T, 3) is its own: not a repeat of the frame
     before, as where the recording ended early and calibration held its last value."""
@@ -74,18 +79,18 @@ def measured_frames(acceleration: np.ndarray) -> np.ndarray:
 def watch_paths(paths: np.ndarray, accelerations: np.ndarray, fps: float) -> np.ndarray:
     """Wrist paths (T, K, 3, world) as close to ``paths`` as their accelerations let them be
     while matching ``accelerations`` (T, K, 3, world, m/s², as ``SensorInputs.wrist_acc``)."""
-    frames = len(paths)
-    if frames <= 2 * max(1, round(ACCEL_STEP * fps / FPS)) + 1:
+    frames, step = len(paths), _step(fps)
+    if frames <= 2 * step + 1:
         return paths
     operator = acceleration_operator(frames, fps)
+    band = 2 * (step + acceleration_window(fps) // 2)  # the normal matrix's half-bandwidth
     fitted = np.array(paths, dtype=np.float64)
-    solved: dict[bytes, tuple[sp.spmatrix, object]] = {}  # the watches usually share their measured frames
     for k in range(paths.shape[1]):
-        measured = measured_frames(accelerations[:, k])
-        if measured.tobytes() not in solved:
-            weighted = (operator.T @ sp.diags(ACCELERATION_WEIGHT * measured.astype(float))).tocsr()
-            solved[measured.tobytes()] = weighted, splu((weighted @ operator + sp.identity(frames)).tocsc())
-        weighted, normal = solved[measured.tobytes()]
-        correction = normal.solve(np.asarray(weighted @ (accelerations[:, k] - operator @ paths[:, k])))
+        weighted = (operator.T @ sp.diags(ACCELERATION_WEIGHT * measured_frames(accelerations[:, k]).astype(float))).tocsr()
+        normal = (weighted @ operator + sp.identity(frames)).tocsr()
+        upper = np.zeros((band + 1, frames))  # solveh_banded's upper form: row band - d holds diagonal d
+        for d in range(band + 1):
+            upper[band - d, d:] = normal.diagonal(d)
+        correction = solveh_banded(upper, np.asarray(weighted @ (accelerations[:, k] - operator @ paths[:, k])))
         fitted[:, k] += gaussian_filter1d(correction, SMOOTH_FRAMES * fps / FPS, axis=0, mode="nearest")
     return fitted
