@@ -6,7 +6,7 @@ from conftest import BANDAI_DIR
 from mee_addon.bvh import read_bvh
 from mee_addon.estimation import dataset
 from mee_addon.estimation.end_effectors import reach_end_effectors
-from mee_addon.estimation.watch_paths import acceleration_operator, watch_paths
+from mee_addon.estimation.watch_paths import MAX_CORRECTION_M, acceleration_operator, watch_paths
 from mee_addon.motion import resample_motion
 from mee_addon.retarget import retarget
 from mee_addon.skeleton import WRISTS
@@ -65,3 +65,13 @@ def test_the_arms_reach_the_watches_paths_and_nothing_else_moves():
     assert all(moved[j] < 1e-9 for j in range(22) if j not in arms)
     assert moved[WRISTS[0]] > 0.005
 
+
+
+def test_a_glitching_sample_moves_the_wrist_at_most_the_cap():
+    """One sample of 100 m/s² (a watch knocked against a table) would throw the wrist half a metre."""
+    truth = _walk().joint_positions()[:, WRISTS]
+    acceleration = dataset.wrist_acceleration(_walk().joint_positions(), FPS)
+    acceleration[60, 0] += [100.0, 0.0, 0.0]
+    moved = np.linalg.norm(watch_paths(truth, acceleration, FPS) - truth, axis=-1)
+    assert 0.1 < moved[:, 0].max() <= MAX_CORRECTION_M
+    assert moved[:, 1].max() < 0.01

@@ -40,6 +40,10 @@ ACCELERATION_WEIGHT = 0.01
 #: average (0.15 m/s², as training adds it) the unseen styles' MPJVE was 22.2 cm/s without it,
 #: worse than F_est's own 20.7, and 19.3 with it.
 SMOOTH_FRAMES = 1.0
+#: The most a wrist is moved (m), eased towards it: over the validation clips with noisy watches the
+#: correction is 1.3 cm at the median, 7.6 cm at the 99th percentile, 18 cm at most, while one
+#: glitching sample (100 m/s² for a frame) would throw the wrist 53 cm.
+MAX_CORRECTION_M = 0.15
 
 
 def acceleration_operator(frames: int, fps: float) -> sp.csc_matrix:
@@ -76,6 +80,12 @@ def measured_frames(acceleration: np.ndarray) -> np.ndarray:
     return ~repeated
 
 
+def eased(correction: np.ndarray) -> np.ndarray:
+    """Corrections (T, 3) drawn in smoothly to at most ``MAX_CORRECTION_M`` (tanh of their length)."""
+    length = np.linalg.norm(correction, axis=-1, keepdims=True)
+    return correction * MAX_CORRECTION_M * np.tanh(length / MAX_CORRECTION_M) / np.maximum(length, 1e-12)
+
+
 def watch_paths(paths: np.ndarray, accelerations: np.ndarray, fps: float) -> np.ndarray:
     """Wrist paths (T, K, 3, world) as close to ``paths`` as their accelerations let them be
     while matching ``accelerations`` (T, K, 3, world, m/s², as ``SensorInputs.wrist_acc``)."""
@@ -92,5 +102,5 @@ def watch_paths(paths: np.ndarray, accelerations: np.ndarray, fps: float) -> np.
         for d in range(band + 1):
             upper[band - d, d:] = normal.diagonal(d)
         correction = solveh_banded(upper, np.asarray(weighted @ (accelerations[:, k] - operator @ paths[:, k])))
-        fitted[:, k] += gaussian_filter1d(correction, SMOOTH_FRAMES * fps / FPS, axis=0, mode="nearest")
+        fitted[:, k] += eased(gaussian_filter1d(correction, SMOOTH_FRAMES * fps / FPS, axis=0, mode="nearest"))
     return fitted
