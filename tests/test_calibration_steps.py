@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from mee_addon.calibration import camera_alignment as align
 from mee_addon.calibration.segment_ranges import Segment, parse_override
-from mee_addon.calibration.simulated_slam import write_camera_from_ground_truth
+from mee_addon.calibration.simulated_slam import POSITION_NOISE_M, write_camera_from_ground_truth
 from mee_addon.calibration.time_sync import imu_swing_tops, peak_times, refine_offset
 from mee_addon.capture.imu_stream import ImuStream
 from mee_addon.errors import InputError
@@ -276,3 +276,13 @@ def test_the_head_goes_on_where_tracking_ended_before_the_video(take, tmp_path):
     truth = take["npz"]["head_pos"][lost]
     held = np.linalg.norm(truth - take["npz"]["head_pos"][~lost][-1], axis=1).max()
     assert held > 0.5 and np.linalg.norm(head_pos[lost] - truth, axis=1).max() < 0.3 * held
+
+
+def test_the_camera_s_accelerometer_takes_tracking_s_frame_to_frame_noise_out_of_the_head(take):
+    """Tracking here errs by white noise in every frame; the GoPro's ACCL knows the motion from
+    frame to frame, so the head calibration gives moves much as the true head does."""
+    assert take["json"]["camera"]["accelerometer"]["used"]
+    gt, head = take["gt"], take["npz"]["head_pos"]
+    velocity_error = np.linalg.norm(np.diff(head - gt["head_pos"], axis=0), axis=-1).mean() * float(gt["fps"])
+    noise = np.sqrt(2.0) * POSITION_NOISE_M * float(gt["fps"])  # what the noise alone gives a frame's velocity, roughly
+    assert velocity_error < 0.3 * noise, (velocity_error, noise)

@@ -21,6 +21,7 @@ from ..protocol import ABOVE_MARK_M, BOARD, CAMERA_IN_HEAD, MARKS
 from ..take import Board, CameraRig
 from . import camera_alignment as align
 from . import checks
+from .camera_path import with_accelerometer
 from .grav_axes import GravAxes
 from .lost_ends import carry_lost_end
 from .model_bridge import join_models
@@ -122,13 +123,14 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
         world_from_slam, tilt = align.level_with_gravity(world_from_slam, R_slam[still], grav[still], targets.mean(axis=0))
         levelled = {"tilt_deg": round(tilt, 3), "applied": tilt <= align.GRAV_LEVEL_MAX_DEG}
     R_wc, p_wc = world_from_slam.rotations(R_slam), world_from_slam.points(p_slam)
+    p_wc, accelerometer = with_accelerometer(p_wc, R_wc, telemetry.accl, times)
     R_head_cam = align.head_in_camera_rotation(R_wc[in_still])
     camera_in_head = np.asarray(camera_in_head, dtype=np.float64)
     head_rot, head_pos = align.head_poses(R_wc, p_wc, R_head_cam, camera_in_head)
     summary = {"source": "camera.npz", "slam_model": model, "world_from_slam": world_from_slam.to_json(), "h0_m": board.height_m,
                "placement_order": [mark + 1 for mark in used], "placement_errors_cm": (100 * errors).round(2).tolist(),
                "T_head_cam": {"R": R_head_cam.tolist(), "t": camera_in_head.tolist()}, "other_models": bridges,
-               "lost_end_carried": carried, "jumps": jump_records}
+               "lost_end_carried": carried, "jumps": jump_records, "accelerometer": accelerometer}
     if grav is not None and tracked.any():
         summary["vertical_vs_grav"], grav_findings = checks.vertical_against_gravity(R_wc, grav, tracked)
         summary["vertical_vs_grav"]["levelled_by_grav"] = levelled

@@ -6,9 +6,9 @@ head, run M) the wrists' velocity was 32 cm/s off, the largest of any joint's af
 Integrated twice an accelerometer drifts, so neither source does alone: here the wrist's path
 is the one closest to F_est's whose acceleration, derived as the watches' is (supplement
 equation 3 at F_est's step, then the watches' moving average: ``dataset.wrist_acceleration``),
-matches the watch's. That is one banded least-squares problem per take, whose weight
-(``ACCELERATION_WEIGHT``) puts the crossover at about half a hertz: slower than that the path
-is F_est's, faster it is the watch's. The correction is smoothed over ``SMOOTH_FRAMES`` frames,
+matches the watch's (``acceleration_paths``), with the weight (``ACCELERATION_WEIGHT``) that
+puts the crossover at about half a hertz: slower than that the path is F_est's, faster it is
+the watch's. The correction is smoothed over ``SMOOTH_FRAMES`` frames,
 where the acceleration's white noise would otherwise come through, and each arm then reaches
 its wrist's new place (``end_effectors``, ``limb_ik``).
 
@@ -22,15 +22,14 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import solveh_banded
 from scipy.ndimage import gaussian_filter1d
 
+from ..acceleration_paths import eased, moving_average, path_corrections, second_difference
 from ..imu_acceleration import ACCEL_STEP
 from .dataset import FPS, acceleration_window
 
-#: Weight (s⁴) of the acceleration's misfit against the path's distance from F_est's: their
-#: terms balance where the operator's gain, about ω², is its inverse square root, at ω = 3.2
-#: rad/s (0.5 Hz). Tried on the unseen styles (unsmoothed output; watches with 0.15 m/s² of noise
+#: Weight (s⁴) of the acceleration's misfit against the path's distance from F_est's: a
+#: crossover at 3.2 rad/s (0.5 Hz). Tried on the unseen styles (unsmoothed output; watches with 0.15 m/s² of noise
 #: before the moving average, tilted, biased and drifting), with ``SMOOTH_FRAMES``: 0.03 (0.67 Hz)
 #: gave MPJVE 18.9 cm/s, this 19.0, the seen styles 8.0 both (from 8.7); without it 0.003 (0.37 Hz)
 #: 19.3, this 19.1. Ideal watches favour more (0.1: 18.4 against 18.7), noisier ones less (white
@@ -46,25 +45,11 @@ SMOOTH_FRAMES = 1.0
 MAX_CORRECTION_M = 0.15
 
 
-def acceleration_operator(frames: int, fps: float) -> sp.csc_matrix:
+def acceleration_operator(frames: int, fps: float) -> sp.csr_matrix:
     """The linear map (frames x frames) from a path to its acceleration as the watches report it:
     equation 3's central difference with its edges held, then the centred moving average that
     shrinks near the ends (``imu_acceleration``, ``capture.imu_stream.smooth_acceleration``)."""
-    step = _step(fps)
-    t = np.arange(frames)
-    centre = np.clip(t, step, frames - step - 1)
-    scale = (fps / step) ** 2
-    difference = sp.csr_matrix((np.tile([scale, scale, -2.0 * scale], frames),
-                                (np.repeat(t, 3), np.stack([centre - step, centre + step, centre], axis=1).ravel())),
-                               shape=(frames, frames))
-    half = acceleration_window(fps) // 2
-    reach_t = np.minimum(half, np.minimum(t, frames - 1 - t))
-    offsets = np.arange(-half, half + 1)
-    rows, cols = np.broadcast_arrays(t[:, None], t[:, None] + offsets)
-    keep = np.abs(offsets)[None, :] <= reach_t[:, None]
-    values = np.broadcast_to(1.0 / (2 * reach_t[:, None] + 1), keep.shape)
-    average = sp.csr_matrix((values[keep], (rows[keep], cols[keep])), shape=(frames, frames))
-    return (average @ difference).tocsc()
+    return (moving_average(frames, acceleration_window(fps)) @ second_difference(frames, fps, _step(fps))).tocsr()
 
 
 def _step(fps: float) -> int:
@@ -80,12 +65,6 @@ def measured_frames(acceleration: np.ndarray) -> np.ndarray:
     return ~repeated
 
 
-def eased(correction: np.ndarray) -> np.ndarray:
-    """Corrections (T, 3) drawn in smoothly to at most ``MAX_CORRECTION_M`` (tanh of their length)."""
-    length = np.linalg.norm(correction, axis=-1, keepdims=True)
-    return correction * MAX_CORRECTION_M * np.tanh(length / MAX_CORRECTION_M) / np.maximum(length, 1e-12)
-
-
 def watch_paths(paths: np.ndarray, accelerations: np.ndarray, fps: float) -> np.ndarray:
     """Wrist paths (T, K, 3, world) as close to ``paths`` as their accelerations let them be
     while matching ``accelerations`` (T, K, 3, world, m/s², as ``SensorInputs.wrist_acc``)."""
@@ -93,14 +72,10 @@ def watch_paths(paths: np.ndarray, accelerations: np.ndarray, fps: float) -> np.
     if frames <= 2 * step + 1:
         return paths
     operator = acceleration_operator(frames, fps)
-    band = 2 * (step + acceleration_window(fps) // 2)  # the normal matrix's half-bandwidth
+    bandwidth = step + acceleration_window(fps) // 2
     fitted = np.array(paths, dtype=np.float64)
     for k in range(paths.shape[1]):
-        weighted = (operator.T @ sp.diags(ACCELERATION_WEIGHT * measured_frames(accelerations[:, k]).astype(float))).tocsr()
-        normal = (weighted @ operator + sp.identity(frames)).tocsr()
-        upper = np.zeros((band + 1, frames))  # solveh_banded's upper form: row band - d holds diagonal d
-        for d in range(band + 1):
-            upper[band - d, d:] = normal.diagonal(d)
-        correction = solveh_banded(upper, np.asarray(weighted @ (accelerations[:, k] - operator @ paths[:, k])))
-        fitted[:, k] += eased(gaussian_filter1d(correction, SMOOTH_FRAMES * fps / FPS, axis=0, mode="nearest"))
+        correction = path_corrections(paths[:, k], accelerations[:, k], operator, bandwidth, ACCELERATION_WEIGHT,
+                                      measured_frames(accelerations[:, k]))
+        fitted[:, k] += eased(gaussian_filter1d(correction, SMOOTH_FRAMES * fps / FPS, axis=0, mode="nearest"), MAX_CORRECTION_M)
     return fitted
