@@ -1,7 +1,7 @@
 """F_est on both validation sets, ground-truth head: markdown tables of the metrics.
 
 Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--smooth S ...] [--mirror 0|1 ...]
-                                         [--reach 0|1 ...] [--lock-feet 0|1 ...] [--watch-paths 0|1 ...]
+                                         [--reach 0|1 ...] [--lock-feet 0|1 ...] [--watch-paths 0|1 ...] [--head-pin 0|1 ...]
                                          [--watches ideal|noisy ...] [--other-body] [--mirrored]
                                          [--archive FILE] [--out TABLE.md] [--json]
 Reads the validation clips straight from the archive (the fixed split of
@@ -13,7 +13,8 @@ frames of each set. ``--overlap`` scores each model with that many windows blend
 ``--reach`` with (1, as a take's motion) or without (0) its limbs moved towards F_ee's ends
 (``end_effectors``), ``--lock-feet`` with (1) or without (0) its planted feet held (``foot_lock``),
 ``--watch-paths`` with (1) or without (0) its wrists on the paths their watches' accelerations
-say (``watch_paths``); ``--watches noisy`` reads the watches as training
+say (``watch_paths``), ``--head-pin`` with (1) or without (0) the body's quick motion put on the
+head's (``head_pin``); ``--watches noisy`` reads the watches as training
 simulates real ones (``train.SensorNoise``: heading, drift, tilt, bias, noise, dropouts; the same
 errors for every model) instead of their ideal signals;
 ``--other-body`` also scores the unseen styles performed by a body unlike the archive's
@@ -110,6 +111,8 @@ def main() -> int:
     parser.add_argument("--watch-paths", nargs="+", type=int, choices=(0, 1), default=[1],
                         help="1: the wrists on the paths their watches' accelerations say, as in a take's motion "
                              "(default); 0: not")
+    parser.add_argument("--head-pin", nargs="+", type=int, choices=(0, 1), default=[1],
+                        help="1: the body's quick motion put on the head's, as in a take's motion (default); 0: not")
     parser.add_argument("--watches", nargs="+", choices=("ideal", "noisy"), default=["ideal"],
                         help="the watches' signals: ideal (default) or with real watches' errors as training simulates them")
     parser.add_argument("--other-body", action="store_true", help="also score the unseen styles on another body")
@@ -130,10 +133,11 @@ def main() -> int:
                             + ([f"limbs reach {r}"] if len(args.reach) > 1 else [])
                             + ([f"feet held {lock}"] if len(args.lock_feet) > 1 else [])
                             + ([f"watch paths {on}"] if len(args.watch_paths) > 1 else [])
+                            + ([f"head pin {pin}"] if len(args.head_pin) > 1 else [])
                             + ([f"{w} watches"] if len(args.watches) > 1 else [])):
-                  (estimator, bool(r), bool(lock), bool(on), w)
+                  (estimator, bool(r), bool(lock), bool(on), bool(pin), w)
                   for (label, o, s, m), estimator in models_run.items() for r in args.reach for lock in args.lock_feet
-                  for on in args.watch_paths for w in args.watches}
+                  for on in args.watch_paths for pin in args.head_pin for w in args.watches}
     first = next(iter(estimators))
     first_model = estimators[first][0].model
     twists = first_model.mirror_twists
@@ -165,11 +169,11 @@ def main() -> int:
                 if "noisy" in args.watches:
                     sensors["noisy"] = noisy_watches(sensors["ideal"], seed=zlib.crc32(f"{name} {member.name}".encode()))
                 made = {}  # each model's estimate of the clip, made once and scored every way it is made into a motion
-                for label, (estimator, reach, locked, on, watches) in estimators.items():
+                for label, (estimator, reach, locked, on, pin, watches) in estimators.items():
                     key = (estimator.path, estimator.overlap, estimator.smooth_frames, estimator.mirror, watches)
                     if key not in made:
                         made[key] = estimator.estimate(sensors[watches])
-                    metrics = evaluate_motion(estimator, clip, reach, locked, made[key], on)
+                    metrics = evaluate_motion(estimator, clip, reach, locked, made[key], on, pin)
                     rows[name][label].append(metrics)
                     if name == "unseen_styles":
                         per_style[style][label].append(metrics)

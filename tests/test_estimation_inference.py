@@ -328,7 +328,10 @@ def test_the_limbs_reach_f_ee_s_wrists_and_ankles_closer_to_the_performer_s(esti
 def test_the_estimate_s_planted_toes_are_put_down_where_the_performer_s_stood(estimator, validation_motions, clip):
     """F_est pitches its stance feet a few degrees off and their toes float (1.8 cm over the
     truth's on the unseen styles); told where toes stand with the foot flat, each planted foot
-    turns to put them there (on these walks 3.7 -> 2.3 cm and 0.46 -> 0.26 cm)."""
+    turns to put them there (on these walks 3.7 -> 2.3 cm and 0.46 -> 0.26 cm). The head's quick
+    motion is left off here, so the figure is the toes' alone: with it the active walk's toes stand
+    0.43 -> 0.37 cm off, the unseen styles' 1.88 -> 0.66 (weights README, *The body's quick motion
+    on the head's*)."""
     motion = validation_motions[clip]
     estimate = estimator.estimate(from_motion(motion))
     planted = estimate.contact_prob > 0.5
@@ -336,7 +339,7 @@ def test_the_estimate_s_planted_toes_are_put_down_where_the_performer_s_stood(es
     toes_z = np.full(motion.num_frames, estimator.standing_toes_m(motion.skeleton))
     off = {}
     for flat in (False, True):
-        predicted = estimate.motion(motion.skeleton, motion.fps, toes_z=toes_z if flat else None).joint_positions()
+        predicted = estimate.motion(motion.skeleton, motion.fps, toes_z=toes_z if flat else None, on_the_head=False).joint_positions()
         off[flat] = 100 * np.median(np.abs(predicted[:, TOES, 2] - truth)[planted])
     assert off[True] < 0.75 * off[False]
 

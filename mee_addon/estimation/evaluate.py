@@ -24,7 +24,8 @@ def clip_motion(bvh: str | os.PathLike) -> Motion:
 
 
 def evaluate_motion(estimator: Estimator, motion: Motion, limbs_reach: bool = True, feet_locked: bool = True,
-                    estimate: Estimate | None = None, wrists_follow_watches: bool = True) -> dict:
+                    estimate: Estimate | None = None, wrists_follow_watches: bool = True,
+                    on_the_head: bool = True) -> dict:
     """Metrics of F_est on a motion's ideal sensors (ground-truth head), over every frame, made
     into a motion as a take's is (``Estimate.motion``). ``estimate``: this estimator's estimate of
     the motion where it was already made, to score it made into a motion several ways; timed
@@ -35,7 +36,8 @@ def evaluate_motion(estimator: Estimator, motion: Motion, limbs_reach: bool = Tr
         estimate = estimator.estimate(from_motion(motion))
         timing = {"seconds": {"estimate": round(time.perf_counter() - start, 4)}}
     toes_z = np.full(motion.num_frames, estimator.standing_toes_m(motion.skeleton))
-    predicted = estimate.motion(motion.skeleton, motion.fps, limbs_reach, feet_locked, toes_z, wrists_follow_watches).joint_positions()
+    predicted = estimate.motion(motion.skeleton, motion.fps, limbs_reach, feet_locked, toes_z, wrists_follow_watches,
+                                on_the_head).joint_positions()
     return {**motion_metrics(predicted, motion.joint_positions(), motion.fps), **timing}
 
 

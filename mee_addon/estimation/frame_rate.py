@@ -58,6 +58,7 @@ def to_video_frames(estimate: Estimate, floor: np.ndarray, model_times: np.ndarr
         return estimate, floor
     at = Interpolation.between(model_times, times)
     ends = None if estimate.end_effectors is None else at.linear(estimate.end_effectors)
+    head = None if estimate.head_pos is None else at.linear(estimate.head_pos)
     resampled = Estimate(at.linear(estimate.root), at.slerp_matrices(estimate.rotations), at.linear(estimate.contact_prob), ends,
-                         sensors.wrist_acc)
+                         sensors.wrist_acc, head)
     return resampled, at.linear(floor)

@@ -148,12 +148,13 @@ class Estimator:
         root[:, 2] += floor  # before smoothing: heights above a floor that steps jump, the world's do not
         ends[..., 2] += floor[:, None]
         sixd = (sixd / total[:, None, None]).double().numpy()
+        head = inputs.head_pos  # smoothed as the body is, so the body put on it keeps that smoothness
         if self.smooth_frames > 0:
-            root, sixd, ends = (gaussian_filter1d(a, self.smooth_frames, axis=0, mode="nearest", truncate=SMOOTH_TRUNCATE)
-                                for a in (root, sixd, ends))
+            root, sixd, ends, head = (gaussian_filter1d(a, self.smooth_frames, axis=0, mode="nearest", truncate=SMOOTH_TRUNCATE)
+                                      for a in (root, sixd, ends, head))
         rotations = rt.sixd_to_matrix(torch.from_numpy(sixd)).numpy()
         contact = torch.sigmoid(logits / total[:, None]).double().numpy()
-        return Estimate(root, rotations, contact, ends if self.model.cfg.two_stage else None, inputs.wrist_acc)
+        return Estimate(root, rotations, contact, ends if self.model.cfg.two_stage else None, inputs.wrist_acc, head)
 
     def _windows(self, head_pos: torch.Tensor, head_rot: torch.Tensor, wrist_rot: torch.Tensor,
                  wrist_acc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
