@@ -59,3 +59,11 @@ def test_without_an_accelerometer_the_tracked_path_stays_and_calibration_says_wh
     truth, _, R = _walk(times)
     fused, summary = with_accelerometer(truth, R, None, times)
     assert fused is truth and not summary["used"] and "ACCL" in summary["why"]
+
+
+def test_a_picture_the_camera_stabilised_keeps_the_tracked_path():
+    """HyperSmooth turns the picture against the body; its rotations would leak gravity into ACCL."""
+    times = np.arange(0.0, 2.0, 1.0 / FPS)
+    truth, _, R = _walk(times)
+    fused, summary = with_accelerometer(truth, R, _accl(2.1, np.random.default_rng(2)), times, stabilised=True)
+    assert fused is truth and not summary["used"] and "stabilised" in summary["why"]

@@ -53,12 +53,18 @@ def frame_accelerations(accl: TelemetryStream, times: np.ndarray, R_wc: np.ndarr
     return totals / np.maximum(weights, 1e-12)[:, None], weights > 0
 
 
-def with_accelerometer(p_wc: np.ndarray, R_wc: np.ndarray, accl: TelemetryStream | None,
-                       times: np.ndarray) -> tuple[np.ndarray, dict]:
+def with_accelerometer(p_wc: np.ndarray, R_wc: np.ndarray, accl: TelemetryStream | None, times: np.ndarray,
+                       stabilised: bool | None = False) -> tuple[np.ndarray, dict]:
     """The camera's world positions (T, 3) with their frame-to-frame motion from ``accl``, and a
-    summary for calibration.json; unchanged where the file has no ACCL in the camera's axes."""
+    summary for calibration.json; unchanged where the file has no ACCL in the camera's axes, or
+    says the camera stabilised the picture (HyperSmooth): then the tracked rotations are the
+    picture's, a few degrees off the body's that ACCL turns with, and each degree leaks 0.17 m/s²
+    of gravity into the acceleration as the head sways."""
     if accl is None or len(times) < 3:
         return p_wc, {"used": False, "why": "the video has no accelerometer stream (ACCL) in known axes"}
+    if stabilised:
+        return p_wc, {"used": False, "why": "the picture was stabilised in the camera, so it does not turn as the "
+                                            "accelerometer does"}
     fps = 1.0 / float(np.diff(times).mean())
     accelerations, measured = frame_accelerations(accl, times, R_wc)
     correction = eased(path_corrections(p_wc, accelerations, second_difference(len(times), fps), 1,
