@@ -19,7 +19,8 @@ from scipy.linalg import solveh_banded
 
 def second_difference(frames: int, fps: float, step: int = 1) -> sp.csr_matrix:
     """(frames x frames) central second difference over ``step`` frames, (p[t-n] + p[t+n] - 2 p[t])
-    / (n dt)², its edges held at the nearest full difference (``imu_acceleration``)."""
+    / (n dt)², its edges held at the nearest full difference (``imu_acceleration``); needs more
+    than 2 ``step`` frames."""
     t = np.arange(frames)
     centre = np.clip(t, step, frames - step - 1)
     scale = (fps / step) ** 2
@@ -43,12 +44,14 @@ def moving_average(frames: int, window: int) -> sp.csr_matrix:
 
 def path_corrections(paths: np.ndarray, accelerations: np.ndarray, operator: sp.spmatrix, bandwidth: int,
                      weight: float, measured: np.ndarray | None = None) -> np.ndarray:
-    """How far (T, 3) to move ``paths`` (T, 3) so that ``operator`` (T x T, nonzero within
-    ``bandwidth`` of the diagonal) applied to them comes as close to ``accelerations`` (T, 3) as
-    the distance moved allows, at ``weight``; ``measured`` (T,) bool, frames the accelerations
-    hold (default all)."""
+    """How far (T, 3) to move ``paths`` (T, 3) so that ``operator`` (T x T, each row spanning at most
+    2 ``bandwidth`` + 1 columns) applied to them comes as close to ``accelerations`` (T, 3) as the
+    distance moved allows, at ``weight``; ``measured`` (T,) bool, frames the accelerations hold
+    (default all; a frame with a value that is not finite never counts)."""
     frames = len(paths)
-    mask = np.ones(frames) if measured is None else np.asarray(measured, dtype=float)
+    finite = np.all(np.isfinite(accelerations), axis=-1)
+    mask = (finite if measured is None else finite & np.asarray(measured, dtype=bool)).astype(float)
+    accelerations = np.where(finite[:, None], accelerations, 0.0)
     weighted = (operator.T @ sp.diags(weight * mask)).tocsr()
     normal = (weighted @ operator + sp.identity(frames)).tocsr()
     band = 2 * bandwidth

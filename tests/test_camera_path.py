@@ -37,7 +37,7 @@ def test_each_frame_s_acceleration_is_the_world_s_less_gravity():
     times = np.arange(0.0, 6.0, 1.0 / FPS)
     _, a, R = _walk(times)
     measured, covered = frame_accelerations(_accl(6.1, np.random.default_rng(0)), times, R)
-    assert covered.all()
+    assert covered[1:-1].all() and not covered[0] and not covered[-1]  # the ends have samples on one side only
     inner = slice(3, -3)
     assert np.abs(measured[inner] - a[inner]).max() < 0.25  # against 2.6 m/s² of bob at its peak
     assert np.abs(measured[inner] - a[inner]).mean() < 0.06
@@ -49,7 +49,7 @@ def test_tracking_s_frame_to_frame_noise_is_taken_out_and_where_it_leads_is_kept
     truth, _, R = _walk(times)
     tracked = truth + rng.normal(0.0, 0.01, truth.shape) + [0.10, -0.05, 0.04]  # noise, and an offset no IMU can see
     fused, summary = with_accelerometer(tracked, R, _accl(10.1, rng), times)
-    assert summary["used"] and summary["frames_measured"] == len(times)
+    assert summary["used"] and summary["frames_measured"] == len(times) - 2
     assert _velocity_error(fused, truth) < 0.3 * _velocity_error(tracked, truth)
     assert np.allclose(np.median(fused - truth, axis=0), [0.10, -0.05, 0.04], atol=0.005)
 
@@ -67,3 +67,19 @@ def test_a_picture_the_camera_stabilised_keeps_the_tracked_path():
     truth, _, R = _walk(times)
     fused, summary = with_accelerometer(truth, R, _accl(2.1, np.random.default_rng(2)), times, stabilised=True)
     assert fused is truth and not summary["used"] and "stabilised" in summary["why"]
+
+
+def test_an_accelerometer_that_stops_halfway_moves_only_the_frames_it_measured():
+    rng = np.random.default_rng(3)
+    times = np.arange(0.0, 8.0, 1.0 / FPS)
+    truth, _, R = _walk(times)
+    tracked = truth + rng.normal(0.0, 0.01, truth.shape)
+    accl = _accl(8.1, rng)
+    half = accl.time_s < 4.0
+    stopped = TelemetryStream("ACCL", accl.time_s[half], accl.values[half], "m/s²", "Accelerometer", "ZXY", "camera")
+    fused, summary = with_accelerometer(tracked, R, stopped, times)
+    assert summary["frames_measured"] < len(times) // 2 + 1
+    late = times > 4.5
+    assert np.abs(fused[late] - tracked[late]).max() < 0.002
+    early = (times > 0.5) & (times < 3.5)
+    assert _velocity_error(fused[early], truth[early]) < 0.3 * _velocity_error(tracked[early], truth[early])

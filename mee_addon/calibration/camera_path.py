@@ -2,14 +2,14 @@
 
 Camera tracking places the camera well over seconds and poorly from frame to frame: on the
 synthetic street and room takes the head it gives moved 26-54 cm/s off the truth's (its part
-faster than a second, 1.4-4.2 cm rms), and F_est passes that on to the whole body. Every GoPro
+faster than half a second, 1.4-4.2 cm rms), and F_est passes that on to the whole body. Every GoPro
 since the HERO5 also records its accelerometer (ACCL, about 200 Hz), which knows the motion
 from frame to frame and not where it leads. Each frame's acceleration is the samples' specific
 force turned into the world by the tracked rotation, less gravity, weighted as a second
 difference weighs the acceleration between its three frames (a triangle over one frame each
 side); the camera's path is then the one closest to the tracked path whose second difference
 matches them, crossing over at about half a hertz (``acceleration_paths``). On the eight
-synthetic takes the head's velocity error fell 39.2 -> 8.0 cm/s, its position error 12.9 ->
+synthetic takes the head's velocity error fell 39.2 -> 8.6 cm/s, its position error 12.9 ->
 12.6 cm, and the whole pipeline's MPJVE 29.8 -> 25.1 cm/s (``docs/camera-tracking.md``).
 """
 
@@ -35,22 +35,27 @@ def frame_accelerations(accl: TelemetryStream, times: np.ndarray, R_wc: np.ndarr
     """(T, 3) world accelerations at the video frames ``times`` (a second difference's triangle
     of samples over the frame before and after each) from ACCL's specific force in the camera's
     axes, turned by the camera's world rotations ``R_wc`` (T, 3, 3); and (T,) whether a frame had
-    any sample."""
+    samples on both sides (the first and last frames never do)."""
+    frames = len(times)
     inside = (accl.time_s >= times[0]) & (accl.time_s <= times[-1])
     sample_t, force = accl.time_s[inside], accl.values[inside]
-    totals, weights = np.zeros((len(times), 3)), np.zeros(len(times))
+    totals, weights = np.zeros((frames, 3)), np.zeros(frames)
+    before, after = np.zeros(frames, dtype=bool), np.zeros(frames, dtype=bool)
     if len(sample_t) == 0:
-        return totals, weights > 0
+        return totals, before
     rotations = Slerp(times, Rotation.from_matrix(R_wc))(sample_t).as_matrix()
     world = np.einsum("sij,sj->si", rotations, force) - [0.0, 0.0, GRAVITY_MS2]
     span = np.diff(times).mean()
-    after = np.searchsorted(times, sample_t)
-    for offset in (-2, -1, 0, 1):  # the frames within one frame's time of each sample
-        frame = np.clip(after + offset, 0, len(times) - 1)
-        weight = np.clip(1.0 - np.abs(sample_t - times[frame]) / span, 0.0, None)
-        np.add.at(totals, frame, weight[:, None] * world)
+    following = np.searchsorted(times, sample_t)  # each sample lies between this frame and the one before
+    for frame in (following - 1, following):  # the two frames within one frame's time of each sample
+        keep = (frame >= 0) & (frame < frames)
+        frame, t, a = frame[keep], sample_t[keep], world[keep]
+        weight = np.clip(1.0 - np.abs(t - times[frame]) / span, 0.0, None)
+        np.add.at(totals, frame, weight[:, None] * a)
         np.add.at(weights, frame, weight)
-    return totals / np.maximum(weights, 1e-12)[:, None], weights > 0
+        before[frame[t < times[frame]]] = True
+        after[frame[t > times[frame]]] = True
+    return totals / np.maximum(weights, 1e-12)[:, None], before & after
 
 
 def with_accelerometer(p_wc: np.ndarray, R_wc: np.ndarray, accl: TelemetryStream | None, times: np.ndarray,
@@ -67,6 +72,8 @@ def with_accelerometer(p_wc: np.ndarray, R_wc: np.ndarray, accl: TelemetryStream
                                             "accelerometer does"}
     fps = 1.0 / float(np.diff(times).mean())
     accelerations, measured = frame_accelerations(accl, times, R_wc)
+    if not measured.any():
+        return p_wc, {"used": False, "why": "the accelerometer (ACCL) recorded nothing during the video"}
     correction = eased(path_corrections(p_wc, accelerations, second_difference(len(times), fps), 1,
                                         ACCELERATION_WEIGHT, measured), MAX_CORRECTION_M)
     moved = 100 * np.linalg.norm(correction, axis=-1)

@@ -29,9 +29,13 @@ HEAD = SMPL_JOINTS.index("head")
 QUICKER_THAN_S = 8 / 30
 
 
-def head_pinned(motion: Motion, head_pos: np.ndarray) -> Motion:
-    """``motion`` moved, frame by frame, by the quick part of the difference between ``head_pos``
-    (T, 3, world) and its own head joint."""
+def quick_offset(motion: Motion, head_pos: np.ndarray) -> np.ndarray:
+    """(T, 3) the quick part of the difference between ``head_pos`` (T, 3, world) and the motion's
+    own head joint: what moves the body (``head_pinned``), and F_ee's ends with it."""
     offset = np.asarray(head_pos, dtype=np.float64) - motion.joint_positions()[:, HEAD]
-    quick = offset - gaussian_filter1d(offset, QUICKER_THAN_S * motion.fps, axis=0, mode="nearest")
-    return replace(motion, root_translation=motion.root_translation + quick)
+    return offset - gaussian_filter1d(offset, QUICKER_THAN_S * motion.fps, axis=0, mode="nearest")
+
+
+def head_pinned(motion: Motion, offset: np.ndarray) -> Motion:
+    """``motion`` moved, frame by frame, by ``offset`` (T, 3; ``quick_offset``)."""
+    return replace(motion, root_translation=motion.root_translation + offset)

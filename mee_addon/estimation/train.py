@@ -169,7 +169,8 @@ def _about_z(angle: torch.Tensor) -> torch.Tensor:
     return rt.axis_angle_to_matrix(angle[..., None] * torch.tensor([0.0, 0.0, 1.0]))
 
 
-def watch_errors(wrist_rot: torch.Tensor, acc: torch.Tensor, noise: SensorNoise, gen: torch.Generator):
+def watch_errors(wrist_rot: torch.Tensor, acc: torch.Tensor, noise: SensorNoise,
+                 gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
     """The watches' rotations (B, W, 2, 3, 3) and world accelerations (B, W, 2, 3) as real ones report them."""
     b, w = acc.shape[:2]
     seconds = (torch.arange(w) - (w - 1) / 2) / FPS

@@ -30,8 +30,8 @@ from .dataset import FPS, acceleration_window
 
 #: Weight (s⁴) of the acceleration's misfit against the path's distance from F_est's: a
 #: crossover at 3.2 rad/s (0.5 Hz). Tried on the unseen styles (unsmoothed output; watches with 0.15 m/s² of noise
-#: before the moving average, tilted, biased and drifting), with ``SMOOTH_FRAMES``: 0.03 (0.67 Hz)
-#: gave MPJVE 18.9 cm/s, this 19.0, the seen styles 8.0 both (from 8.7); without it 0.003 (0.37 Hz)
+#: before the moving average, tilted, biased and drifting), with ``SMOOTH_FRAMES``: 0.03 (0.38 Hz)
+#: gave MPJVE 18.9 cm/s, this 19.0, the seen styles 8.0 both (from 8.7); without it 0.003 (0.68 Hz)
 #: 19.3, this 19.1. Ideal watches favour more (0.1: 18.4 against 18.7), noisier ones less (white
 #: noise after the average: 0.03 gave 19.4 against this 19.3).
 ACCELERATION_WEIGHT = 0.01
