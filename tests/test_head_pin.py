@@ -5,7 +5,7 @@ from conftest import BANDAI_DIR
 
 from mee_addon.bvh import read_bvh
 from mee_addon.estimation import dataset
-from mee_addon.estimation.head_pin import HEAD, head_pinned, quick_offset
+from mee_addon.estimation.head_pin import HEAD, head_pinned
 from mee_addon.motion import resample_motion
 from mee_addon.retarget import retarget
 
@@ -16,7 +16,7 @@ def test_a_quick_wobble_of_the_head_moves_the_body_and_a_slow_offset_does_not():
     t = np.arange(motion.num_frames)[:, None] / motion.fps
     quick = 0.02 * np.sin(2 * np.pi * 3.0 * t) * np.array([1.0, 0.5, 0.3])
     slow = 0.08 * np.sin(2 * np.pi * 0.1 * t) * np.array([1.0, -1.0, 0.5])
-    pinned = head_pinned(motion, quick_offset(motion, positions[:, HEAD] + quick + slow)).joint_positions()
+    pinned = head_pinned(motion, positions[:, HEAD] + quick + slow).joint_positions()
     moved = pinned[:, HEAD] - positions[:, HEAD]
     inner = slice(30, -30)
     assert np.abs(moved - quick)[inner].max() < 0.006  # the quick part followed

@@ -10,6 +10,8 @@ body reads through the camera tracking's errors, and pinning all of it to the he
 eight synthetic takes worse (MPJPE 13.52 -> 13.83 cm, MPJVE 32.1 -> 35.7 cm/s; weights README,
 *Wrists on their watches' paths*). With the quick part, those takes' MPJVE 25.1 -> 24.3 cm/s,
 the unseen styles' (ground-truth head) 19.0 -> 17.7 (*The body's quick motion on the head's*).
+F_ee's ends, which the limbs reach next, stay where F_est put them: moving them with the body
+gave 24.4 and 17.8.
 """
 
 from __future__ import annotations
@@ -29,13 +31,9 @@ HEAD = SMPL_JOINTS.index("head")
 QUICKER_THAN_S = 8 / 30
 
 
-def quick_offset(motion: Motion, head_pos: np.ndarray) -> np.ndarray:
-    """(T, 3) the quick part of the difference between ``head_pos`` (T, 3, world) and the motion's
-    own head joint: what moves the body (``head_pinned``), and F_ee's ends with it."""
+def head_pinned(motion: Motion, head_pos: np.ndarray) -> Motion:
+    """``motion`` moved, frame by frame, by the quick part of the difference between ``head_pos``
+    (T, 3, world) and its own head joint."""
     offset = np.asarray(head_pos, dtype=np.float64) - motion.joint_positions()[:, HEAD]
-    return offset - gaussian_filter1d(offset, QUICKER_THAN_S * motion.fps, axis=0, mode="nearest")
-
-
-def head_pinned(motion: Motion, offset: np.ndarray) -> Motion:
-    """``motion`` moved, frame by frame, by ``offset`` (T, 3; ``quick_offset``)."""
-    return replace(motion, root_translation=motion.root_translation + offset)
+    quick = offset - gaussian_filter1d(offset, QUICKER_THAN_S * motion.fps, axis=0, mode="nearest")
+    return replace(motion, root_translation=motion.root_translation + quick)

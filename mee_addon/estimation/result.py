@@ -11,7 +11,7 @@ from ..motion import Motion
 from ..skeleton import Skeleton
 from .end_effectors import reach_end_effectors
 from .foot_lock import lock_feet
-from .head_pin import head_pinned, quick_offset
+from .head_pin import head_pinned
 
 
 @dataclass(frozen=True)
@@ -40,11 +40,9 @@ class Estimate:
         quats[..., 3] = 1.0
         quats[:, : self.rotations.shape[1]] = rot.matrix_to_quat(self.rotations)
         motion = Motion(skeleton, fps, self.root, rot.quat_continuous(quats))
-        ends = self.end_effectors if limbs_reach else None
         if on_the_head and self.head_pos is not None:
-            offset = quick_offset(motion, self.head_pos)
-            motion = head_pinned(motion, offset)
-            ends = None if ends is None else ends + offset[:, None]  # F_ee's ends are the head's, moved with it
+            motion = head_pinned(motion, self.head_pos)
+        ends = self.end_effectors if limbs_reach else None
         wrist_acc = self.wrist_acc if wrists_follow_watches else None
         if ends is not None or wrist_acc is not None:
             motion = reach_end_effectors(motion, ends, wrist_acc)
