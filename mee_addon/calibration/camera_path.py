@@ -64,7 +64,8 @@ def with_accelerometer(p_wc: np.ndarray, R_wc: np.ndarray, accl: TelemetryStream
     summary for calibration.json; unchanged where the file has no ACCL in the camera's axes, or
     says the camera stabilised the picture (HyperSmooth): then the tracked rotations are the
     picture's, a few degrees off the body's that ACCL turns with, and each degree leaks 0.17 m/s²
-    of gravity into the acceleration as the head sways."""
+    of gravity into the acceleration as the head sways. A file that does not say (``None``, as the
+    synthetic room takes) is fused."""
     if accl is None or len(times) < 3:
         return p_wc, {"used": False, "why": "the video has no accelerometer stream (ACCL) in known axes"}
     if stabilised:
