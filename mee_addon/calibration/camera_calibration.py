@@ -17,7 +17,6 @@ import numpy as np
 from ..artefacts import Finding
 from ..capture.frame_telemetry import FrameTelemetry
 from ..capture.stabilisation import default_axes
-from ..capture.video import probe_video
 from ..protocol import ABOVE_MARK_M, BOARD, CAMERA_IN_HEAD, MARKS
 from ..take import Board, CameraRig
 from . import camera_alignment as align
@@ -69,10 +68,11 @@ def camera_gravity(telemetry: FrameTelemetry, axes: GravAxes | None, camera_npz:
 
 def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, Segment], times: np.ndarray, fps: float,
                      performance_start: int, board: Board | None, rig: CameraRig, telemetry: FrameTelemetry,
-                     axes: GravAxes | None) -> CameraResult:
+                     axes: GravAxes | None, stabilised: bool | None) -> CameraResult:
     """The alignment and head poses at the video's frame ``times``. ``board`` None is the
     protocol's board; the rig's unmeasured values are the protocol's defaults; ``telemetry``
-    is the video's, with GRAV's convention ``axes`` where it could be read."""
+    is the video's, with GRAV's convention ``axes`` where it could be read; ``stabilised``
+    whether the file says the camera stabilised the picture (import.json)."""
     if camera_npz is None:
         return CameraResult({"skipped": "no camera.npz yet (the SLAM stage has not run): calibrated.npz has no "
                                         "head_rot/head_pos; run calibrate again after SLAM"})
@@ -124,7 +124,7 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
         world_from_slam, tilt = align.level_with_gravity(world_from_slam, R_slam[still], grav[still], targets.mean(axis=0))
         levelled = {"tilt_deg": round(tilt, 3), "applied": tilt <= align.GRAV_LEVEL_MAX_DEG}
     R_wc, p_wc = world_from_slam.rotations(R_slam), world_from_slam.points(p_slam)
-    p_wc, accelerometer = with_accelerometer(p_wc, R_wc, telemetry.accl, times, probe_video(video).stabilised)
+    p_wc, accelerometer = with_accelerometer(p_wc, R_wc, telemetry.accl, times, stabilised)
     R_head_cam = align.head_in_camera_rotation(R_wc[in_still])
     camera_in_head = np.asarray(camera_in_head, dtype=np.float64)
     head_rot, head_pos = align.head_poses(R_wc, p_wc, R_head_cam, camera_in_head)

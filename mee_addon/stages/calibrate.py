@@ -72,7 +72,8 @@ def run(run: StageRun) -> dict:
     run.report(0.8, "aligning the camera")
     gravity = grav_axes(telemetry.grav, telemetry.accl, telemetry.gyro, times)
     camera = calibrate_camera(take.path(CAMERA_NPZ) if take.has(CAMERA_NPZ) else None, take.video_path, segments, times, fps,
-                              start, take.spec.board, take.spec.camera_rig, telemetry, gravity)
+                              start, take.spec.board, take.spec.camera_rig, telemetry, gravity,
+                              imported.video.stabilised)
     findings = [*sync.findings, *clock_findings, *_watch_findings(watches, clocks, found, wrists, segments), *camera.findings]
     calibration = Calibration(times, segments, start, take.spec.swap_watches, watches, sync, clocks, wrists, camera, gravity,
                               video, telemetry.gyro, findings)
