@@ -16,7 +16,9 @@ def test_a_quick_wobble_of_the_head_moves_the_body_and_a_slow_offset_does_not():
     t = np.arange(motion.num_frames)[:, None] / motion.fps
     quick = 0.02 * np.sin(2 * np.pi * 3.0 * t) * np.array([1.0, 0.5, 0.3])
     slow = 0.08 * np.sin(2 * np.pi * 0.1 * t) * np.array([1.0, -1.0, 0.5])
-    pinned = head_pinned(motion, positions[:, HEAD] + quick + slow).joint_positions()
+    moved_motion, (moved_positions, _) = head_pinned(motion, positions[:, HEAD] + quick + slow)
+    pinned = moved_motion.joint_positions()
+    assert np.allclose(moved_positions, pinned, atol=1e-9)  # the transforms it hands on are the moved body's
     moved = pinned[:, HEAD] - positions[:, HEAD]
     inner = slice(30, -30)
     assert np.abs(moved - quick)[inner].max() < 0.006  # the quick part followed

@@ -35,12 +35,14 @@ LIMB_OF_END = {
 CORRECTION_SMOOTH_S = 4 / 30
 
 
-def reach_end_effectors(motion: Motion, end_effectors: np.ndarray | None, wrist_acc: np.ndarray | None = None) -> Motion:
+def reach_end_effectors(motion: Motion, end_effectors: np.ndarray | None, wrist_acc: np.ndarray | None = None,
+                        transforms: tuple[np.ndarray, np.ndarray] | None = None) -> Motion:
     """``motion`` with its wrists and ankles moved towards F_ee's (T, 4, 3, world; ``END_EFFECTORS``'
     order) by the slowly varying part of the difference, then, given the watches' accelerations
     (T, 2, 3, world), its wrists along the paths those say (``watch_paths``). Either may be None;
-    the arms and legs reach all their targets at once."""
-    transforms = motion.global_transforms()
+    the arms and legs reach all their targets at once. ``transforms``: the motion's
+    ``global_transforms()`` where the caller already has them."""
+    transforms = motion.global_transforms() if transforms is None else transforms
     pos = transforms[0]
     ends = list(END_EFFECTORS)
     targets = pos[:, ends]

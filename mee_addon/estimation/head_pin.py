@@ -31,9 +31,11 @@ HEAD = SMPL_JOINTS.index("head")
 QUICKER_THAN_S = 8 / 30
 
 
-def head_pinned(motion: Motion, head_pos: np.ndarray) -> Motion:
+def head_pinned(motion: Motion, head_pos: np.ndarray) -> tuple[Motion, tuple[np.ndarray, np.ndarray]]:
     """``motion`` moved, frame by frame, by the quick part of the difference between ``head_pos``
-    (T, 3, world) and its own head joint."""
-    offset = np.asarray(head_pos, dtype=np.float64) - motion.joint_positions()[:, HEAD]
+    (T, 3, world) and its own head joint, with its ``global_transforms()``: the forward
+    kinematics done here, moved with the body, so the limbs' reach next need not do it again."""
+    positions, rotations = motion.global_transforms()
+    offset = np.asarray(head_pos, dtype=np.float64) - positions[:, HEAD]
     quick = offset - gaussian_filter1d(offset, QUICKER_THAN_S * motion.fps, axis=0, mode="nearest")
-    return replace(motion, root_translation=motion.root_translation + quick)
+    return replace(motion, root_translation=motion.root_translation + quick), (positions + quick[:, None], rotations)

@@ -40,10 +40,11 @@ class Estimate:
         quats[..., 3] = 1.0
         quats[:, : self.rotations.shape[1]] = rot.matrix_to_quat(self.rotations)
         motion = Motion(skeleton, fps, self.root, rot.quat_continuous(quats))
+        transforms = None
         if on_the_head and self.head_pos is not None:
-            motion = head_pinned(motion, self.head_pos)
+            motion, transforms = head_pinned(motion, self.head_pos)
         ends = self.end_effectors if limbs_reach else None
         wrist_acc = self.wrist_acc if wrists_follow_watches else None
         if ends is not None or wrist_acc is not None:
-            motion = reach_end_effectors(motion, ends, wrist_acc)
+            motion = reach_end_effectors(motion, ends, wrist_acc, transforms)
         return lock_feet(motion, self.contact_prob, toes_z) if feet_locked else motion
