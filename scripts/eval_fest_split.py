@@ -37,7 +37,6 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -46,9 +45,9 @@ from mee_addon.estimation import dataset  # noqa: E402
 from mee_addon.estimation.checkpoint import DEFAULT_WEIGHTS  # noqa: E402
 from mee_addon.estimation.evaluate import evaluate_motion  # noqa: E402
 from mee_addon.estimation.infer import DEFAULT_OVERLAP, DEFAULT_SMOOTH_FRAMES, Estimator  # noqa: E402
-from mee_addon.estimation.inputs import SensorInputs, from_motion  # noqa: E402
+from mee_addon.estimation.inputs import from_motion  # noqa: E402
 from mee_addon.estimation.mirror import mirror_motion  # noqa: E402
-from mee_addon.estimation.train import SensorNoise, watch_errors  # noqa: E402
+from mee_addon.estimation.train import with_watch_errors  # noqa: E402
 from mee_addon.motion import Motion, resample_motion  # noqa: E402
 from mee_addon.retarget import retarget  # noqa: E402
 from mee_addon.skeleton import SMPL_JOINTS  # noqa: E402
@@ -68,14 +67,6 @@ def other_body(motion: Motion) -> Motion:
     feet = [SMPL_JOINTS.index(n) for n in ("left_ankle", "right_ankle", "left_foot", "right_foot")]
     lift = motion.joint_positions()[:, feet, 2].min() - moved.joint_positions()[:, feet, 2].min()
     return replace(moved, root_translation=moved.root_translation + [0.0, 0.0, lift])
-
-
-def noisy_watches(inputs: SensorInputs, seed: int) -> SensorInputs:
-    """The clip's watches as training simulates real ones, the whole clip as one window."""
-    gen = torch.Generator().manual_seed(seed)
-    rot, acc = watch_errors(torch.from_numpy(inputs.wrist_rot[None]).float(), torch.from_numpy(inputs.wrist_acc[None]).float(),
-                            SensorNoise(), gen)
-    return replace(inputs, wrist_rot=rot[0].double().numpy(), wrist_acc=acc[0].double().numpy())
 
 
 KEYS = ("mpjpe_cm", "rmpjpe_cm", "root_pe_cm", "mpjve_cms", "jitter", "jitter_gt", "wrist_pe_cm")
@@ -167,10 +158,10 @@ def main() -> int:
             for name, clip in variants.items():
                 sensors = {"ideal": from_motion(clip)}
                 if "noisy" in args.watches:
-                    sensors["noisy"] = noisy_watches(sensors["ideal"], seed=zlib.crc32(f"{name} {member.name}".encode()))
+                    sensors["noisy"] = with_watch_errors(sensors["ideal"], seed=zlib.crc32(f"{name} {member.name}".encode()))
                 made = {}  # each model's estimate of the clip, made once and scored every way it is made into a motion
                 for label, (estimator, reach, locked, on, pin, watches) in estimators.items():
-                    key = (estimator.path, estimator.overlap, estimator.smooth_frames, estimator.mirror, watches)
+                    key = (id(estimator), watches)  # one estimator per model and its settings (models_run)
                     if key not in made:
                         made[key] = estimator.estimate(sensors[watches])
                     metrics = evaluate_motion(estimator, clip, reach, locked, made[key], on, pin)

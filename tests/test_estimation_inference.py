@@ -22,7 +22,7 @@ from mee_addon.estimation.infer import Estimator, window_starts, window_weights
 from mee_addon.estimation.inputs import from_motion
 from mee_addon.estimation.metrics import motion_metrics
 from mee_addon.estimation.mirror import MIRROR, convention_twists, mirror_motion
-from mee_addon.estimation.train import SensorNoise, watch_errors
+from mee_addon.estimation.train import with_watch_errors
 from mee_addon.evaluation import evaluate_take
 from mee_addon.imu_acceleration import finite_difference_acceleration
 from mee_addon.interpolation import Interpolation
@@ -350,12 +350,7 @@ def test_the_wrists_move_as_their_watches_say(estimator, validation_motions, cli
     watches' accelerations say (watches that err as training simulates real ones) the motion is
     closer and moves more like the performer's."""
     motion = validation_motions[clip]
-    inputs = from_motion(motion)
-    gen = torch.Generator().manual_seed(3)
-    rot, acc = watch_errors(torch.from_numpy(inputs.wrist_rot[None]).float(), torch.from_numpy(inputs.wrist_acc[None]).float(),
-                            SensorNoise(), gen)
-    noisy = dataclasses.replace(inputs, wrist_rot=rot[0].double().numpy(), wrist_acc=acc[0].double().numpy())
-    estimate = estimator.estimate(noisy)
+    estimate = estimator.estimate(with_watch_errors(from_motion(motion), seed=3))
     truth = motion.joint_positions()
     made = {on: estimate.motion(motion.skeleton, motion.fps, wrists_follow_watches=on).joint_positions() for on in (False, True)}
     scores = {on: motion_metrics(p, truth, motion.fps) for on, p in made.items()}

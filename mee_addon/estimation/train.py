@@ -29,6 +29,7 @@ from ..skeleton import SMPL_PARENTS
 from .checkpoint import save_checkpoint
 from .dataset import FPS, MotionSet, clip_styles
 from .features import BODY_JOINTS, HEAD, input_features, targets_from_truth
+from .inputs import SensorInputs
 from .kinematics import forward_kinematics
 from .model import FEst, ModelConfig
 from .schedule import optimiser_step, scheduled_lr
@@ -185,6 +186,14 @@ def watch_errors(wrist_rot: torch.Tensor, acc: torch.Tensor, noise: SensorNoise,
     acc = acc + torch.randn((b, 1, 2, 3), generator=gen) * noise.accel_bias_ms2
     acc = acc + torch.randn(acc.shape, generator=gen) * noise.accel_noise_ms2
     return _dropouts(wrist_rot, acc, noise, gen)
+
+
+def with_watch_errors(inputs: SensorInputs, seed: int, noise: SensorNoise = SensorNoise()) -> SensorInputs:
+    """A whole take's sensors with its watches erring as ``watch_errors`` makes training's, the take
+    as one window: to score F_est on watches like real ones rather than on ideal signals."""
+    rot, acc = watch_errors(torch.from_numpy(inputs.wrist_rot[None]).float(), torch.from_numpy(inputs.wrist_acc[None]).float(),
+                            noise, torch.Generator().manual_seed(seed))
+    return replace(inputs, wrist_rot=rot[0].double().numpy(), wrist_acc=acc[0].double().numpy())
 
 
 def _tracking_errors(shape: torch.Size, noise: SensorNoise, gen: torch.Generator) -> torch.Tensor:
