@@ -1,14 +1,17 @@
 """Acceleration from positions, as the paper synthesises IMU training inputs (supplement eq. 3).
 
-Both sides need the same finite difference: the synthetic watches (``synth``) that the
-tests and evaluation calibrate, and the training data (``estimation.dataset``) that F_est
-learns from. It lives apart from both so that real stages, which read the training
-conventions, never import the generator.
+F_est learns from accelerations derived from positions by equation 3 (``estimation.dataset``),
+a central difference over 4 frames either side, which keeps only 0.79 of a 2 Hz motion's
+acceleration and 0.57 of a 3 Hz one. A real watch reports its true acceleration, so the
+calibration stage passes it through the same difference (``as_equation_3``) before F_est reads
+it: both sides need this module, and it lives apart from both so that real stages, which read
+the training conventions, never import the training code.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import convolve1d
 
 #: Frames either side of the centre in eq. 3 (n = 4, as the paper uses).
 ACCEL_STEP = 4
@@ -20,3 +23,26 @@ def finite_difference_acceleration(pos: np.ndarray, fps: float, n: int = ACCEL_S
     acc[n:-n] = (pos[: -2 * n] + pos[2 * n :] - 2 * pos[n:-n]) * (fps / n) ** 2
     acc[:n], acc[-n:] = acc[n], acc[-n - 1]
     return acc
+
+
+def as_equation_3(acc: np.ndarray, step: float = ACCEL_STEP) -> np.ndarray:
+    """What equation 3 at ``step`` frames reads of a motion whose true acceleration (T, ...) is
+    ``acc``, on the same frames: its average over the step either side, weighted by a triangle.
+
+    The second difference over ``step`` frames is exactly the sum of the one-frame second
+    differences within it, weighted ``step - |k|``: in continuous time, the true acceleration
+    under a triangle of half-width ``step`` frames, which may be any length (training's step at
+    another frame rate). Edges are held, as equation 3 holds its own."""
+    reach = int(np.ceil(step)) - 1
+    weights = np.maximum(step - np.abs(np.arange(-reach, reach + 1)), 0.0)
+    return convolve1d(np.asarray(acc, dtype=np.float64), weights / weights.sum(), axis=0, mode="nearest")
+
+
+def box_average(acc: np.ndarray, frames: float) -> np.ndarray:
+    """The centred moving average over ``frames`` frames (T, ...), any length: the frames at either
+    end of the box weighted by the part of them it covers. Edges are held."""
+    half = (frames - 1) / 2
+    whole = int(np.floor(half))
+    weights = np.ones(2 * whole + 3)
+    weights[[0, -1]] = half - whole
+    return convolve1d(np.asarray(acc, dtype=np.float64), weights / weights.sum(), axis=0, mode="nearest")

@@ -2,7 +2,7 @@
 
 Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--smooth S ...] [--mirror 0|1 ...]
                                          [--reach 0|1 ...] [--lock-feet 0|1 ...] [--watch-paths 0|1 ...] [--head-pin 0|1 ...]
-                                         [--watches ideal|noisy ...] [--other-body] [--mirrored]
+                                         [--watches ideal|noisy|real|real-unfiltered ...] [--other-body] [--mirrored]
                                          [--archive FILE] [--out TABLE.md] [--json]
 Reads the validation clips straight from the archive (the fixed split of
 ``mee_addon.estimation.dataset``: unseen styles, then other takes of seen styles), synthesises
@@ -16,7 +16,9 @@ frames of each set. ``--overlap`` scores each model with that many windows blend
 say (``watch_paths``), ``--head-pin`` with (1) or without (0) the body's quick motion put on the
 head's (``head_pin``); ``--watches noisy`` reads the watches as training
 simulates real ones (``train.SensorNoise``: heading, drift, tilt, bias, noise, dropouts; the same
-errors for every model) instead of their ideal signals;
+errors for every model) instead of their ideal signals, ``--watches real`` reads a real watch's
+true acceleration as calibration filters it (``dataset.measured_acceleration_as_trained``) and
+``real-unfiltered`` the same smoothed alone, as calibration read it before 2026-12-24;
 ``--other-body`` also scores the unseen styles performed by a body unlike the archive's
 performer (``OTHER_BODY``: taller, longer legs, shorter arms), the clips' own rotations on it;
 ``--mirrored`` performed left-handed, as their mirror images (``estimation.mirror``).
@@ -41,6 +43,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mee_addon.bvh import read_bvh  # noqa: E402
+from mee_addon.capture.imu_stream import smooth_acceleration  # noqa: E402
 from mee_addon.estimation import dataset  # noqa: E402
 from mee_addon.estimation.checkpoint import DEFAULT_WEIGHTS  # noqa: E402
 from mee_addon.estimation.evaluate import evaluate_motion  # noqa: E402
@@ -51,6 +54,7 @@ from mee_addon.estimation.train import with_watch_errors  # noqa: E402
 from mee_addon.motion import Motion, resample_motion  # noqa: E402
 from mee_addon.retarget import retarget  # noqa: E402
 from mee_addon.skeleton import SMPL_JOINTS  # noqa: E402
+from mee_addon.synth.true_acceleration import acceleration_at  # noqa: E402
 
 #: Another performer: each bone's length relative to the archive's (1.80 m instead of 1.50 m overall).
 OTHER_BODY = {"stature": 1.20, "left_knee": 1.1, "right_knee": 1.1, "left_ankle": 1.1, "right_ankle": 1.1,
@@ -71,6 +75,20 @@ def other_body(motion: Motion) -> Motion:
 
 KEYS = ("mpjpe_cm", "rmpjpe_cm", "root_pe_cm", "mpjve_cms", "jitter", "jitter_gt", "wrist_pe_cm")
 HEADER = ("MPJPE cm", "r.MPJPE cm", "Root PE cm", "MPJVE cm/s", "jitter m/s^3", "truth jitter m/s^3", "wrist PE cm")
+
+
+#: How a real watch's true acceleration reaches F_est: filtered as training derived its own (calibration
+#: since 2026-12-24), or smoothed by the moving average alone (calibration before).
+TRUE_ACCELERATION_READ = {"real": dataset.measured_acceleration_as_trained,
+                          "real-unfiltered": lambda acc, fps: smooth_acceleration(acc, dataset.acceleration_window(fps))}
+
+
+def true_acceleration_read(motion: Motion, read) -> np.ndarray:
+    """Both wrists' world accelerations (T, 2, 3) as a watch on each reports them, averaged over its
+    30 Hz sample (``synth.true_acceleration``), then read by ``read``."""
+    wrists = motion.joint_positions()[:, list(dataset.WRISTS)].reshape(motion.num_frames, -1)
+    true = acceleration_at(wrists, motion.fps, np.arange(motion.num_frames) / motion.fps, 1.0 / dataset.FPS)
+    return read(true, motion.fps).reshape(-1, 2, 3)
 
 
 def frame_mean(rows: list[dict]) -> dict:
@@ -104,8 +122,9 @@ def main() -> int:
                              "(default); 0: not")
     parser.add_argument("--head-pin", nargs="+", type=int, choices=(0, 1), default=[1],
                         help="1: the body's quick motion put on the head's, as in a take's motion (default); 0: not")
-    parser.add_argument("--watches", nargs="+", choices=("ideal", "noisy"), default=["ideal"],
-                        help="the watches' signals: ideal (default) or with real watches' errors as training simulates them")
+    parser.add_argument("--watches", nargs="+", choices=("ideal", "noisy", *TRUE_ACCELERATION_READ), default=["ideal"],
+                        help="the watches' signals: ideal (default), with real watches' errors as training simulates "
+                             "them, or real watches' true accelerations filtered by calibration (real) or smoothed alone")
     parser.add_argument("--other-body", action="store_true", help="also score the unseen styles on another body")
     parser.add_argument("--mirrored", action="store_true",
                         help="also score the unseen styles performed left-handed (their mirror images; the first "
@@ -159,6 +178,8 @@ def main() -> int:
                 sensors = {"ideal": from_motion(clip)}
                 if "noisy" in args.watches:
                     sensors["noisy"] = with_watch_errors(sensors["ideal"], seed=zlib.crc32(f"{name} {member.name}".encode()))
+                for read in set(args.watches) & set(TRUE_ACCELERATION_READ):
+                    sensors[read] = replace(sensors["ideal"], wrist_acc=true_acceleration_read(clip, TRUE_ACCELERATION_READ[read]))
                 made = {}  # each model's estimate of the clip, made once and scored every way it is made into a motion
                 for label, (estimator, reach, locked, on, pin, watches) in estimators.items():
                     key = (id(estimator), watches)  # one estimator per model and its settings (models_run)

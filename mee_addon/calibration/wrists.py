@@ -1,8 +1,11 @@
 """Each wrist's signals on the video's frames, calibrated (supplement equations 1 and 2).
 
 What motion estimation reads: the wrist joint's world rotation and its world acceleration,
-smoothed as the training data was, at every frame of the video, from the watch's clock by
-its synchronised offset. Frames outside the recording hold its end values and are counted.
+at every frame of the video, from the watch's clock by its synchronised offset. A watch reports
+its true acceleration, and F_est learned from accelerations that equation 3 derived from
+positions and the moving average smoothed, so the acceleration is filtered the same way
+(``dataset.measured_acceleration_as_trained``). Frames outside the recording hold its end
+values and are counted.
 """
 
 from __future__ import annotations
@@ -11,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..capture.imu_stream import ImuStream, resample, smooth_acceleration
-from ..estimation.dataset import acceleration_window
+from ..capture.imu_stream import ImuStream, resample
+from ..estimation.dataset import measured_acceleration_as_trained
 from .imu_calibration import WatchCalibration, calibrate_watch, world_acceleration, wrist_rotations
 from .segment_ranges import Segment
 
@@ -29,7 +32,7 @@ class WristSignals:
 class WristResult:
     calibration: WatchCalibration
     raw: WristSignals  # as the watch reports them: its reference frame, its attitude R_r^S
-    calibrated: WristSignals  # world acceleration (filtered) and wrist rotation R_g^j
+    calibrated: WristSignals  # world acceleration (filtered as training's) and wrist rotation R_g^j
     held: np.ndarray  # (T,) bool: frames beyond the recording, holding its end values
 
 
@@ -43,7 +46,7 @@ def calibrate_wrist(stream: ImuStream, offset_s: float, board: Segment, tpose: S
     return WristResult(
         calibration,
         raw=WristSignals(at.accel_ms2, at.rotation.as_matrix()),
-        calibrated=WristSignals(smooth_acceleration(world_acceleration(at.accel_ms2, calibration), acceleration_window(fps)),
+        calibrated=WristSignals(measured_acceleration_as_trained(world_acceleration(at.accel_ms2, calibration), fps),
                                 wrist_rotations(at.quat_xyzw, calibration)),
         held=held,
     )

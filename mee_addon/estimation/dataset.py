@@ -21,7 +21,7 @@ import numpy as np
 from ..bvh import read_bvh
 from ..capture.imu_stream import smooth_acceleration
 from ..errors import InputError
-from ..imu_acceleration import finite_difference_acceleration
+from ..imu_acceleration import ACCEL_STEP, as_equation_3, box_average, finite_difference_acceleration
 from ..motion import Motion
 from ..retarget import retarget
 from ..skeleton import SMPL_JOINTS
@@ -79,11 +79,26 @@ def acceleration_window(fps: float) -> int:
     return 2 * int(round((ACCELERATION_WINDOW * fps / FPS - 1) / 2)) + 1
 
 
+def acceleration_step(fps: float) -> int:
+    """Equation 3's step in frames at ``fps``: ``ACCEL_STEP`` at FPS, the same time at any rate."""
+    return max(1, round(ACCEL_STEP * fps / FPS))
+
+
 def wrist_acceleration(positions: np.ndarray, fps: float) -> np.ndarray:
     """World acceleration of both wrist joints (T, 2, 3) as the watches report it after import:
     supplement equation 3 with n = 4, then the moving average of real data."""
     acc = finite_difference_acceleration(positions[:, list(WRISTS)].reshape(len(positions), -1), fps)
     return smooth_acceleration(acc, acceleration_window(fps)).reshape(-1, 2, 3)
+
+
+def measured_acceleration_as_trained(acceleration: np.ndarray, fps: float) -> np.ndarray:
+    """A watch's true acceleration (T, ...) on frames at ``fps`` as ``wrist_acceleration`` derives
+    one from positions at FPS: equation 3's difference (``as_equation_3``), then the moving average,
+    each over the time it covers at FPS, whatever ``fps`` is (at 24 fps the step is 3.2 frames and
+    the average 5.6). Read as it is, a real watch's 2 Hz swing would be 1.27 times what F_est learned
+    from."""
+    at_fps = fps / FPS
+    return box_average(as_equation_3(acceleration, ACCEL_STEP * at_fps), ACCELERATION_WINDOW * at_fps)
 
 
 def contact_labels(positions: np.ndarray, fps: float, floor_z: float = 0.0) -> np.ndarray:

@@ -25,8 +25,7 @@ import scipy.sparse as sp
 from scipy.ndimage import gaussian_filter1d
 
 from ..acceleration_paths import eased, moving_average, path_corrections, second_difference
-from ..imu_acceleration import ACCEL_STEP
-from .dataset import FPS, acceleration_window
+from .dataset import FPS, acceleration_step, acceleration_window
 
 #: Weight (s⁴) of the acceleration's misfit against the path's distance from F_est's: a
 #: crossover at 3.2 rad/s (0.5 Hz). Tried on the unseen styles (unsmoothed output; watches with 0.15 m/s² of noise
@@ -49,12 +48,7 @@ def acceleration_operator(frames: int, fps: float) -> sp.csr_matrix:
     """The linear map (frames x frames) from a path to its acceleration as the watches report it:
     equation 3's central difference with its edges held, then the centred moving average that
     shrinks near the ends (``imu_acceleration``, ``capture.imu_stream.smooth_acceleration``)."""
-    return (moving_average(frames, acceleration_window(fps)) @ second_difference(frames, fps, _step(fps))).tocsr()
-
-
-def _step(fps: float) -> int:
-    """Equation 3's step in frames at ``fps``: ``ACCEL_STEP`` at F_est's rate, the same time at any."""
-    return max(1, round(ACCEL_STEP * fps / FPS))
+    return (moving_average(frames, acceleration_window(fps)) @ second_difference(frames, fps, acceleration_step(fps))).tocsr()
 
 
 def measured_frames(acceleration: np.ndarray) -> np.ndarray:
@@ -68,7 +62,7 @@ def measured_frames(acceleration: np.ndarray) -> np.ndarray:
 def watch_paths(paths: np.ndarray, accelerations: np.ndarray, fps: float) -> np.ndarray:
     """Wrist paths (T, K, 3, world) as close to ``paths`` as their accelerations let them be
     while matching ``accelerations`` (T, K, 3, world, m/s², as ``SensorInputs.wrist_acc``)."""
-    frames, step = len(paths), _step(fps)
+    frames, step = len(paths), acceleration_step(fps)
     if frames <= 2 * step + 1:
         return paths
     operator = acceleration_operator(frames, fps)

@@ -14,12 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
 
 from .. import rotations as rot
 from ..capture.gpmf import orin_matrix, sample_times
 from .gpmf_writer import UNIT_SCALE as INT16_FULL_SCALE
 from .gpmf_writer import StreamData
+from .true_acceleration import acceleration_at
 
 RATE_HZ = {"ACCL": 200.0, "GYRO": 200.0}
 #: Column order of both streams (GoPro axes Z, X, Y: up, right, forward), as a HERO5 stores them.
@@ -71,9 +71,8 @@ def specific_force(R_wc: np.ndarray, p_wc: np.ndarray | None, fps: float, times:
     """What an accelerometer on the body reads at ``times`` (m/s², body axes): its acceleration
     (none when ``p_wc`` is None) plus gravity's upward reaction.
 
-    The body moves along the cubic spline through the frames' centres, so that integrating
-    the readings twice lands on the positions the video's frames were filmed from, as a real
-    camera's do. (Second differences interpolated linearly, as before 2026-12-24, are the
+    The body moves along the cubic spline through the frames' centres (``true_acceleration``).
+    (Second differences interpolated linearly, as before 2026-12-24, are the
     acceleration of a smoothing spline that passes beside the frames: twice integrated, they
     gave the true camera paths of eight street and room takes 1.02-1.12 times their scale.)"""
     before, w = _frame_position(times, len(R_wc), fps)
@@ -81,9 +80,7 @@ def specific_force(R_wc: np.ndarray, p_wc: np.ndarray | None, fps: float, times:
     R = rot.quat_to_matrix(rot.quat_slerp(q[before], q[before + 1], w))
     force = np.tile([0.0, 0.0, GRAVITY_MS2], (len(times), 1))
     if p_wc is not None:
-        p = np.asarray(p_wc, dtype=np.float64)
-        path = make_interp_spline(np.arange(len(p)) / fps, p, k=3)
-        force += path(np.clip(times, 0.0, (len(p) - 1) / fps), nu=2)
+        force += acceleration_at(p_wc, fps, times)
     return np.einsum("tji,tj->ti", R, force)
 
 

@@ -17,14 +17,17 @@ import numpy as np
 
 from .. import rotations as rot
 from ..capture.watch_csv import angular_velocity_device, write_watch_csv
-from ..imu_acceleration import finite_difference_acceleration
 from . import protocol as proto
+from .true_acceleration import acceleration_at
 
 RATE_HZ = 30.0
 JITTER_S = 0.003
 ACCEL_NOISE_MS2 = 0.06
 ATTITUDE_NOISE_DEG = 0.15
 GYRO_NOISE_RADS = 0.01
+#: A watch accelerometer's usual full scale (16 g). The performer's step from the protocol into a clip
+#: that starts mid-stride comes nearest: up to 14 g on the clips of the pipeline's figures.
+FULL_SCALE_MS2 = 16 * 9.81
 #: Where the watches lie on the board (board frame; device axes along the board's).
 ON_BOARD = {"left": np.array([0.12, 0.25, 0.01]), "right": np.array([-0.12, 0.25, 0.01])}
 
@@ -108,8 +111,9 @@ def write_watch(
     t = src - lo
     q_world = rot.matrix_to_quat(device_rot)
     q = rot.quat_slerp(q_world[lo], q_world[lo + 1], t)
-    acc_world = finite_difference_acceleration(device_pos, fps)
-    acc = acc_world[lo] * (1 - t[:, None]) + acc_world[lo + 1] * t[:, None]
+    # A watch reports its true acceleration (not equation 3's, which training derives from positions),
+    # averaged over its sample period, up to its accelerometer's full scale.
+    acc = np.clip(acceleration_at(device_pos, fps, times, 1.0 / RATE_HZ), -FULL_SCALE_MS2, FULL_SCALE_MS2)
     # The gyro measures the true rotation rate; the fused attitude carries its own noise.
     gyro = angular_velocity_device(times, q) + rng.normal(0.0, GYRO_NOISE_RADS, size=(len(times), 3))
     noise = rng.normal(size=(len(times), 3)) * np.radians(ATTITUDE_NOISE_DEG)

@@ -1,0 +1,85 @@
+"""A real watch reports its true acceleration; F_est learned from equation 3's, derived from
+positions. The calibration stage turns the one into the other, at the take's frame rate."""
+
+import numpy as np
+import pytest
+
+from mee_addon.estimation import dataset
+from mee_addon.imu_acceleration import ACCEL_STEP, as_equation_3, box_average, finite_difference_acceleration
+from mee_addon.synth.true_acceleration import acceleration_at
+
+
+def _swing(hz: float, fps: float, seconds: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
+    """A wrist swinging 10 cm at ``hz`` (positions (T, 22, 3), every joint alike) and its true acceleration (T, 3)."""
+    t = np.arange(int(seconds * fps)) / fps
+    x = 0.1 * np.sin(2 * np.pi * hz * t)
+    positions = np.zeros((len(t), 22, 3))
+    positions[..., 0] = x[:, None]
+    true = np.zeros((len(t), 3))
+    true[:, 0] = -((2 * np.pi * hz) ** 2) * x
+    return positions, true
+
+
+def _amplitude(acc: np.ndarray) -> float:
+    inner = acc[len(acc) // 4: -len(acc) // 4, 0]
+    return float(np.abs(inner).max())
+
+
+def test_equation_3_is_the_one_frame_differences_weighted_by_a_triangle():
+    rng = np.random.default_rng(3)
+    path = np.cumsum(rng.normal(size=(200, 3)), axis=0)
+    one_frame = finite_difference_acceleration(path, 30.0, n=1)
+    step = finite_difference_acceleration(path, 30.0)
+    inner = slice(ACCEL_STEP, -ACCEL_STEP)
+    np.testing.assert_allclose(as_equation_3(one_frame)[inner], step[inner], atol=1e-9)
+
+
+@pytest.mark.parametrize("hz", [2.0, 3.0])
+@pytest.mark.parametrize("fps", [24.0, 25.0, 30.0, 60.0])
+def test_a_real_watch_s_swing_reads_as_training_derived_it(hz, fps):
+    """Training keeps 0.54 of a 2 Hz swing's acceleration and 0.21 of a 3 Hz one (equation 3, then
+    the moving average); a watch's true acceleration smoothed alone would keep 0.68 and 0.36 at
+    30 fps, and at 24 fps, whose whole frames cannot cover training's times, 0.75 and 0.48.
+    Measured: within 3.5 % at every rate (at 30 fps 1.5 and 3.4 %, since a one-frame difference
+    keeps a little less of a swing than its true acceleration)."""
+    positions, true = _swing(hz, fps)
+    trained = _amplitude(dataset.wrist_acceleration(_swing(hz, dataset.FPS)[0], dataset.FPS)[:, 0])
+    calibrated = _amplitude(dataset.measured_acceleration_as_trained(true, fps))
+    assert calibrated == pytest.approx(trained, rel=0.04)
+
+
+def test_the_moving_average_covers_training_s_time_at_any_rate():
+    ramp_and_step = np.concatenate([np.linspace(0.0, 1.0, 50), np.ones(50)])[:, None]
+    np.testing.assert_allclose(box_average(ramp_and_step, 7.0)[3:-3, 0],
+                               np.convolve(ramp_and_step[:, 0], np.ones(7) / 7, mode="same")[3:-3])
+    impulse = np.zeros((41, 1))
+    impulse[20] = 1.0
+    spread = box_average(impulse, 5.6)[:, 0]  # 24 fps: training's 7 frames at 30
+    assert spread.sum() == pytest.approx(1.0) and np.count_nonzero(spread) == 7
+    assert spread[17] == pytest.approx(0.3 / 5.6) and spread[20] == pytest.approx(1 / 5.6)
+
+
+def test_the_synthetic_accelerometer_reads_the_path_s_true_acceleration():
+    _, true = _swing(2.0, 30.0)
+    positions = _swing(2.0, 30.0)[0][:, 0]
+    times = np.arange(60, 180) / 30.0 + 0.013  # between frames, as a watch samples
+    read = acceleration_at(positions, 30.0, times)
+    expected = -((2 * np.pi * 2.0) ** 2) * 0.1 * np.sin(2 * np.pi * 2.0 * times)
+    np.testing.assert_allclose(read[:, 0], expected, atol=0.02 * np.abs(expected).max())
+
+
+def test_a_watch_sampling_a_clip_resampled_to_60_fps_reads_no_acceleration_that_is_not_there():
+    """A 30 fps clip put on 60 fps frames bends at every one of its own frames. Sampled instantly at
+    a watch's 30 Hz those bends alias into an acceleration that is not there (a take's wrists read
+    10 m/s² rms against 6); averaged over the sample, as a sensor filters what it reports, they do
+    not (measured: 0.18 of the swing's rms off, against 1.0 instantly)."""
+    hz, amplitude = np.array([1.3, 2.1, 2.9]), np.array([0.08, 0.05, 0.03])
+    at_30 = (amplitude * np.sin(2 * np.pi * hz * (np.arange(120) / 30.0)[:, None])).sum(axis=1, keepdims=True)
+    at_60 = np.repeat(at_30, 2, axis=0)[:-1]
+    at_60[1::2] = (at_30[:-1] + at_30[1:]) / 2  # linear between the clip's frames
+    times = np.arange(10, 110) / 30.0 + 0.011  # a watch's samples, off the frames
+    truth = (-((2 * np.pi * hz) ** 2) * amplitude * np.sin(2 * np.pi * hz * times[:, None])).sum(axis=1, keepdims=True)
+    scale = np.sqrt(np.mean(truth**2))
+    averaged = acceleration_at(at_60, 60.0, times, averaged_over_s=1 / 30)
+    assert np.sqrt(np.mean((averaged - truth) ** 2)) < 0.3 * scale
+    assert np.sqrt(np.mean((acceleration_at(at_60, 60.0, times) - truth) ** 2)) > 0.8 * scale
