@@ -15,8 +15,11 @@ _AXES = {"X": 0, "Y": 1, "Z": 2}
 
 
 def quat_normalize(q: np.ndarray) -> np.ndarray:
+    """Unit quaternions; one already of unit length to rounding is returned as it is, so that
+    normalising again (every ``Motion`` does) never moves a rotation a stage left alone."""
     q = np.asarray(q, dtype=np.float64)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(np.abs(norm - 1.0) <= 4e-16, q, q / norm)
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:

@@ -19,6 +19,13 @@ def test_quat_matrix_round_trip_matches_scipy():
     np.testing.assert_allclose(np.abs(np.sum(back * QUATS, axis=-1)), 1.0, atol=1e-12)
 
 
+def test_normalising_unit_quaternions_again_leaves_them_exactly_as_they_are():
+    # Every Motion normalises its rotations: a frame a stage did not touch must come out bit for bit.
+    once = rot.quat_normalize(RNG.normal(size=(20000, 4)))
+    assert np.array_equal(rot.quat_normalize(once), once)
+    np.testing.assert_allclose(np.linalg.norm(once, axis=-1), 1.0, atol=4e-16)
+
+
 def test_multiply_and_rotate_match_scipy():
     a, b = QUATS[:250], QUATS[250:]
     expected = (Rotation.from_quat(a) * Rotation.from_quat(b)).as_quat()
