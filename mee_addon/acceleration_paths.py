@@ -17,29 +17,24 @@ import scipy.sparse as sp
 from scipy.linalg import solveh_banded
 
 
-def second_difference(frames: int, fps: float, step: int = 1) -> sp.csr_matrix:
-    """(frames x frames) central second difference over ``step`` frames, (p[t-n] + p[t+n] - 2 p[t])
-    / (n dt)², its edges held at the nearest full difference (``imu_acceleration``); needs more
-    than 2 ``step`` frames."""
+def second_difference(frames: int, fps: float) -> sp.csr_matrix:
+    """(frames x frames) central second difference, (p[t-1] + p[t+1] - 2 p[t]) / dt², its edges held
+    at the nearest full difference; needs more than 2 frames."""
     t = np.arange(frames)
-    centre = np.clip(t, step, frames - step - 1)
-    scale = (fps / step) ** 2
+    centre = np.clip(t, 1, frames - 2)
+    scale = fps**2
     return sp.csr_matrix((np.tile([scale, scale, -2.0 * scale], frames),
-                          (np.repeat(t, 3), np.stack([centre - step, centre + step, centre], axis=1).ravel())),
+                          (np.repeat(t, 3), np.stack([centre - 1, centre + 1, centre], axis=1).ravel())),
                          shape=(frames, frames))
 
 
-def moving_average(frames: int, window: int) -> sp.csr_matrix:
-    """(frames x frames) centred moving average of ``window`` (odd) frames that shrinks near the
-    ends, as ``capture.imu_stream.smooth_acceleration``."""
+def convolution(frames: int, weights: np.ndarray) -> sp.csr_matrix:
+    """(frames x frames) centred convolution with ``weights`` (odd length), values beyond the ends
+    taken as held, as ``scipy.ndimage.convolve1d`` in mode ``nearest`` (``imu_acceleration``)."""
+    reach = len(weights) // 2
     t = np.arange(frames)
-    half = window // 2
-    reach = np.minimum(half, np.minimum(t, frames - 1 - t))
-    offsets = np.arange(-half, half + 1)
-    rows, cols = np.broadcast_arrays(t[:, None], t[:, None] + offsets)
-    keep = np.abs(offsets)[None, :] <= reach[:, None]
-    values = np.broadcast_to(1.0 / (2 * reach[:, None] + 1), keep.shape)
-    return sp.csr_matrix((values[keep], (rows[keep], cols[keep])), shape=(frames, frames))
+    columns = np.clip(t[:, None] + np.arange(-reach, reach + 1), 0, frames - 1)
+    return sp.csr_matrix((np.tile(weights, frames), (np.repeat(t, len(weights)), columns.ravel())), shape=(frames, frames))
 
 
 def path_corrections(paths: np.ndarray, accelerations: np.ndarray, operator: sp.spmatrix, bandwidth: int,

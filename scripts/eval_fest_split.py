@@ -35,6 +35,7 @@ import sys
 import tarfile
 import zlib
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -83,7 +84,7 @@ TRUE_ACCELERATION_READ = {"real": dataset.measured_acceleration_as_trained,
                           "real-unfiltered": lambda acc, fps: smooth_acceleration(acc, dataset.acceleration_window(fps))}
 
 
-def true_acceleration_read(motion: Motion, read) -> np.ndarray:
+def true_acceleration_read(motion: Motion, read: Callable[[np.ndarray, float], np.ndarray]) -> np.ndarray:
     """Both wrists' world accelerations (T, 2, 3) as a watch on each reports them, averaged over its
     30 Hz sample (``synth.true_acceleration``), then read by ``read``."""
     wrists = motion.joint_positions()[:, list(dataset.WRISTS)].reshape(motion.num_frames, -1)
@@ -178,7 +179,7 @@ def main() -> int:
                 sensors = {"ideal": from_motion(clip)}
                 if "noisy" in args.watches:
                     sensors["noisy"] = with_watch_errors(sensors["ideal"], seed=zlib.crc32(f"{name} {member.name}".encode()))
-                for read in set(args.watches) & set(TRUE_ACCELERATION_READ):
+                for read in [w for w in args.watches if w in TRUE_ACCELERATION_READ]:
                     sensors[read] = replace(sensors["ideal"], wrist_acc=true_acceleration_read(clip, TRUE_ACCELERATION_READ[read]))
                 made = {}  # each model's estimate of the clip, made once and scored every way it is made into a motion
                 for label, (estimator, reach, locked, on, pin, watches) in estimators.items():

@@ -286,7 +286,7 @@ def test_a_take_at_another_frame_rate_is_estimated_on_its_own_frames(tmp_path, v
     estimated = load_motion(take / "motion_est.npz")
     assert estimated.fps == pytest.approx(fps)  # keyed on the video's frames, where Blender shows them
     metrics = evaluate_take(take)
-    # Measured: 0.09, 0.12 and 0.04 cm from the same take filmed at 30 fps (4.05 cm), with watches that
+    # Measured: 0.06, 0.08 and 0.03 cm from the same take filmed at 30 fps (4.05 cm), with watches that
     # report true accelerations (0.02 cm when they reported equation 3's, before 2026-12-24).
     assert abs(metrics["mpjpe_cm"] - estimated_at_30["mpjpe_cm"]) < 0.2
     assert abs(metrics["root_pe_cm"] - estimated_at_30["root_pe_cm"]) < 0.2

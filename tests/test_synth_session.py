@@ -94,8 +94,8 @@ def test_watch_lies_still_on_the_board_then_is_worn(take):
     stream = read_watch_csv(take["dir"] / "watch_left.csv")
     video_t = stream.time_s - float(take["gt"]["left_motion_clock_at_video_zero"])
     s0, s1 = proto.SEGMENTS["board"]
-    # The watch's acceleration is a finite difference over +-4 frames (eq. 3): samples in the
-    # last 0.15 s on the board already feel the watch being picked up.
+    # The watch reports its true acceleration, averaged over its sample: only the last moment on
+    # the board feels the watch being picked up (0.15 s is kept clear of it).
     on_board = (video_t > s0) & (video_t < s1 - 0.15)
     assert np.abs(stream.accel_ms2[on_board]).max() < 0.5
     assert np.linalg.norm(stream.gyro_rads[on_board], axis=1).max() < 0.1

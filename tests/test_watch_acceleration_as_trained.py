@@ -4,6 +4,7 @@ positions. The calibration stage turns the one into the other, at the take's fra
 import numpy as np
 import pytest
 
+from mee_addon.capture.imu_stream import smooth_acceleration
 from mee_addon.estimation import dataset
 from mee_addon.imu_acceleration import ACCEL_STEP, as_equation_3, box_average, finite_difference_acceleration
 from mee_addon.synth.true_acceleration import acceleration_at
@@ -20,9 +21,14 @@ def _swing(hz: float, fps: float, seconds: float = 8.0) -> tuple[np.ndarray, np.
     return positions, true
 
 
-def _amplitude(acc: np.ndarray) -> float:
-    inner = acc[len(acc) // 4: -len(acc) // 4, 0]
-    return float(np.abs(inner).max())
+def _amplitude(acc: np.ndarray, hz: float, fps: float) -> float:
+    """The swing's amplitude in the x acceleration (T, ...), fitted by least squares over its middle
+    half, so it does not depend on where the frames fall on the swing's peaks."""
+    t = np.arange(len(acc)) / fps
+    inner = slice(len(acc) // 4, -len(acc) // 4)
+    basis = np.stack([np.sin(2 * np.pi * hz * t), np.cos(2 * np.pi * hz * t)], axis=1)[inner]
+    coefficients = np.linalg.lstsq(basis, acc[inner, 0], rcond=None)[0]
+    return float(np.hypot(*coefficients))
 
 
 def test_equation_3_is_the_one_frame_differences_weighted_by_a_triangle():
@@ -39,13 +45,16 @@ def test_equation_3_is_the_one_frame_differences_weighted_by_a_triangle():
 def test_a_real_watch_s_swing_reads_as_training_derived_it(hz, fps):
     """Training keeps 0.54 of a 2 Hz swing's acceleration and 0.21 of a 3 Hz one (equation 3, then
     the moving average); a watch's true acceleration smoothed alone would keep 0.68 and 0.36 at
-    30 fps, and at 24 fps, whose whole frames cannot cover training's times, 0.75 and 0.48.
-    Measured: within 3.5 % at every rate (at 30 fps 1.5 and 3.4 %, since a one-frame difference
-    keeps a little less of a swing than its true acceleration)."""
+    30 fps (1.27 and 1.75 times training's; 1.34-2.41 at the other rates). Measured, calibrated
+    against training's: 2 Hz 0.97-1.02 at every rate; 3 Hz 1.03 at 30 fps (a one-frame difference
+    keeps a little less of a swing than its true acceleration), 0.96 at 24, 0.94 at 25 (the
+    average's part-frames at its ends, sampled) and 0.98 at 60."""
     positions, true = _swing(hz, fps)
-    trained = _amplitude(dataset.wrist_acceleration(_swing(hz, dataset.FPS)[0], dataset.FPS)[:, 0])
-    calibrated = _amplitude(dataset.measured_acceleration_as_trained(true, fps))
-    assert calibrated == pytest.approx(trained, rel=0.04)
+    trained = _amplitude(dataset.wrist_acceleration(_swing(hz, dataset.FPS)[0], dataset.FPS)[:, 0], hz, dataset.FPS)
+    calibrated = _amplitude(dataset.measured_acceleration_as_trained(true, fps), hz, fps)
+    assert calibrated == pytest.approx(trained, rel=0.07)
+    smoothed_alone = _amplitude(smooth_acceleration(true, dataset.acceleration_window(fps)), hz, fps)
+    assert smoothed_alone > 1.2 * trained
 
 
 def test_the_moving_average_covers_training_s_time_at_any_rate():

@@ -1,8 +1,10 @@
 """Wrists on the paths their watches' accelerations say."""
 
 import numpy as np
+import pytest
 from conftest import BANDAI_DIR
 
+from mee_addon.acceleration_paths import second_difference
 from mee_addon.bvh import read_bvh
 from mee_addon.estimation import dataset
 from mee_addon.estimation.end_effectors import reach_end_effectors
@@ -22,10 +24,19 @@ def _rms_velocity(path: np.ndarray, truth: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum((np.diff(path, axis=0) - np.diff(truth, axis=0)) ** 2, axis=-1))) * FPS)
 
 
-def test_the_operator_derives_the_watches_acceleration_as_training_does():
+@pytest.mark.parametrize("fps", [24.0, 30.0, 60.0])
+def test_the_operator_derives_a_path_s_acceleration_as_calibration_filters_a_watch_s(fps):
+    path = np.random.default_rng(0).normal(size=(150, 3))
+    one_frame = second_difference(150, fps) @ path
+    np.testing.assert_allclose(acceleration_operator(150, fps) @ path,
+                               dataset.measured_acceleration_as_trained(one_frame, fps), atol=1e-9)
+
+
+def test_inside_a_take_the_operator_is_training_s_derivation():
     positions = np.random.default_rng(0).normal(size=(120, 22, 3))
-    operator = acceleration_operator(120, FPS)
-    assert np.allclose(operator @ positions[:, WRISTS[1]], dataset.wrist_acceleration(positions, FPS)[:, 1], atol=1e-9)
+    inner = slice(8, -8)  # at the ends training shrinks its average; calibration reads frames past them
+    np.testing.assert_allclose((acceleration_operator(120, FPS) @ positions[:, WRISTS[1]])[inner],
+                               dataset.wrist_acceleration(positions, FPS)[inner, 1], atol=1e-9)
 
 
 def test_a_fast_wobble_is_taken_out_and_a_slow_offset_left_to_f_est():

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..capture.imu_stream import ImuStream, resample
-from ..estimation.dataset import measured_acceleration_as_trained
+from ..estimation.dataset import filter_lengths, measured_acceleration_as_trained
 from .imu_calibration import WatchCalibration, calibrate_watch, world_acceleration, wrist_rotations
 from .segment_ranges import Segment
 
@@ -46,7 +46,20 @@ def calibrate_wrist(stream: ImuStream, offset_s: float, board: Segment, tpose: S
     return WristResult(
         calibration,
         raw=WristSignals(at.accel_ms2, at.rotation.as_matrix()),
-        calibrated=WristSignals(measured_acceleration_as_trained(world_acceleration(at.accel_ms2, calibration), fps),
+        calibrated=WristSignals(_acceleration_as_trained(stream, watch_t, calibration, fps),
                                 wrist_rotations(at.quat_xyzw, calibration)),
         held=held,
     )
+
+
+def _acceleration_as_trained(stream: ImuStream, watch_t: np.ndarray, calibration: WatchCalibration,
+                             fps: float) -> np.ndarray:
+    """World acceleration (T, 3) at the watch times ``watch_t`` of the video's frames, filtered as
+    training's over frames past the video's first and last where the watch recorded them (a watch
+    is started before the camera and stopped after), so the frames at the video's ends are filtered
+    as every other; where it did not, its first or last value is held."""
+    margin = sum(int(np.ceil(length)) for length in filter_lengths(fps))
+    beyond = np.arange(1, margin + 1) / fps
+    wider = np.concatenate([watch_t[0] - beyond[::-1], watch_t, watch_t[-1] + beyond])
+    at = resample(stream, np.clip(wider, stream.time_s[0], stream.time_s[-1]))
+    return measured_acceleration_as_trained(world_acceleration(at.accel_ms2, calibration), fps)[margin:-margin]

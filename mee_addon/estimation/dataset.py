@@ -79,11 +79,6 @@ def acceleration_window(fps: float) -> int:
     return 2 * int(round((ACCELERATION_WINDOW * fps / FPS - 1) / 2)) + 1
 
 
-def acceleration_step(fps: float) -> int:
-    """Equation 3's step in frames at ``fps``: ``ACCEL_STEP`` at FPS, the same time at any rate."""
-    return max(1, round(ACCEL_STEP * fps / FPS))
-
-
 def wrist_acceleration(positions: np.ndarray, fps: float) -> np.ndarray:
     """World acceleration of both wrist joints (T, 2, 3) as the watches report it after import:
     supplement equation 3 with n = 4, then the moving average of real data."""
@@ -91,14 +86,19 @@ def wrist_acceleration(positions: np.ndarray, fps: float) -> np.ndarray:
     return smooth_acceleration(acc, acceleration_window(fps)).reshape(-1, 2, 3)
 
 
+def filter_lengths(fps: float) -> tuple[float, float]:
+    """Equation 3's step and the moving average's length, in frames at ``fps`` (any, not only
+    whole frames), covering the times they cover at FPS: at 24 fps 3.2 and 5.6 frames."""
+    return ACCEL_STEP * fps / FPS, ACCELERATION_WINDOW * fps / FPS
+
+
 def measured_acceleration_as_trained(acceleration: np.ndarray, fps: float) -> np.ndarray:
     """A watch's true acceleration (T, ...) on frames at ``fps`` as ``wrist_acceleration`` derives
     one from positions at FPS: equation 3's difference (``as_equation_3``), then the moving average,
-    each over the time it covers at FPS, whatever ``fps`` is (at 24 fps the step is 3.2 frames and
-    the average 5.6). Read as it is, a real watch's 2 Hz swing would be 1.27 times what F_est learned
-    from."""
-    at_fps = fps / FPS
-    return box_average(as_equation_3(acceleration, ACCEL_STEP * at_fps), ACCELERATION_WINDOW * at_fps)
+    each over the time it covers at FPS (``filter_lengths``). Read as it is, a real watch's 2 Hz
+    swing would be 1.27 times what F_est learned from. Values beyond the ends are taken as held."""
+    step, box = filter_lengths(fps)
+    return box_average(as_equation_3(acceleration, step), box)
 
 
 def contact_labels(positions: np.ndarray, fps: float, floor_z: float = 0.0) -> np.ndarray:

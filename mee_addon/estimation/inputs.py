@@ -28,7 +28,7 @@ class SensorInputs:
     head_pos: np.ndarray  # (T, 3) head joint, world, metres
     head_rot: np.ndarray  # (T, 3, 3) head joint rotation, world
     wrist_rot: np.ndarray  # (T, 2, 3, 3) wrist joint rotations [left, right], world
-    wrist_acc: np.ndarray  # (T, 2, 3) wrist accelerations, world, m/s^2, window-7 smoothed
+    wrist_acc: np.ndarray  # (T, 2, 3) wrist accelerations, world, m/s^2, as equation 3 and the window-7 average derive them
 
     @property
     def num_frames(self) -> int:

@@ -4,8 +4,8 @@ F_est reads each watch's world acceleration, but only as one of 62 inputs to a p
 acceleration says of the wrist's own path is left unused. On the unseen styles (ground-truth
 head, run M) the wrists' velocity was 32 cm/s off, the largest of any joint's after the feet.
 Integrated twice an accelerometer drifts, so neither source does alone: here the wrist's path
-is the one closest to F_est's whose acceleration, derived as the watches' is (supplement
-equation 3 at F_est's step, then the watches' moving average: ``dataset.wrist_acceleration``),
+is the one closest to F_est's whose acceleration, derived as calibration gives the watches' (supplement
+equation 3 at F_est's step, then the moving average: ``dataset.measured_acceleration_as_trained``),
 matches the watch's (``acceleration_paths``), with the weight (``ACCELERATION_WEIGHT``) that
 puts the crossover at about half a hertz: slower than that the path is F_est's, faster it is
 the watch's. The correction is smoothed over ``SMOOTH_FRAMES`` frames,
@@ -24,8 +24,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.ndimage import gaussian_filter1d
 
-from ..acceleration_paths import eased, moving_average, path_corrections, second_difference
-from .dataset import FPS, acceleration_step, acceleration_window
+from ..acceleration_paths import convolution, eased, path_corrections, second_difference
+from ..imu_acceleration import box_weights, equation_3_weights
+from .dataset import FPS, filter_lengths
 
 #: Weight (s⁴) of the acceleration's misfit against the path's distance from F_est's: a
 #: crossover at 3.2 rad/s (0.5 Hz). Tried on the unseen styles (unsmoothed output; watches with 0.15 m/s² of noise
@@ -45,31 +46,44 @@ MAX_CORRECTION_M = 0.15
 
 
 def acceleration_operator(frames: int, fps: float) -> sp.csr_matrix:
-    """The linear map (frames x frames) from a path to its acceleration as the watches report it:
-    equation 3's central difference with its edges held, then the centred moving average that
-    shrinks near the ends (``imu_acceleration``, ``capture.imu_stream.smooth_acceleration``)."""
-    return (moving_average(frames, acceleration_window(fps)) @ second_difference(frames, fps, acceleration_step(fps))).tocsr()
+    """The linear map (frames x frames) from a path to its acceleration as calibration gives a
+    watch's (``dataset.measured_acceleration_as_trained``): the one-frame second difference, then
+    equation 3's triangle and the moving average over training's times at ``fps``."""
+    step, box = filter_lengths(fps)
+    return (convolution(frames, box_weights(box)) @ convolution(frames, equation_3_weights(step))
+            @ second_difference(frames, fps)).tocsr()
 
 
-def measured_frames(acceleration: np.ndarray) -> np.ndarray:
-    """(T,) frames where a watch's acceleration (T, 3) is its own: not a repeat of the frame
-    before, as where the recording ended early and calibration held its last value."""
-    repeated = np.zeros(len(acceleration), dtype=bool)
-    repeated[1:] = np.all(acceleration[1:] == acceleration[:-1], axis=-1)
-    return ~repeated
+def _bandwidth(fps: float) -> int:
+    """How far either side of a frame ``acceleration_operator``'s row for it reaches."""
+    step, box = filter_lengths(fps)
+    return len(box_weights(box)) // 2 + len(equation_3_weights(step)) // 2 + 1
+
+
+def measured_frames(acceleration: np.ndarray, fps: float) -> np.ndarray:
+    """(T,) frames where a watch's acceleration (T, 3) says something of the path's own frames: not
+    a repeat of the frame before, as where the recording ended early and calibration held its last
+    value, and not so near either end that its filter reaches past it, to motion the path does not
+    hold (calibration filters a take's watch over frames past the video, training's clips shrink
+    their average there; carrying the path on past its ends to fit those frames too threw a
+    validation clip's last wrist 9.5 cm where its accelerations were training's)."""
+    measured = np.ones(len(acceleration), dtype=bool)
+    measured[1:] = ~np.all(acceleration[1:] == acceleration[:-1], axis=-1)
+    reach = _bandwidth(fps)
+    measured[:reach] = measured[-reach:] = False
+    return measured
 
 
 def watch_paths(paths: np.ndarray, accelerations: np.ndarray, fps: float) -> np.ndarray:
     """Wrist paths (T, K, 3, world) as close to ``paths`` as their accelerations let them be
     while matching ``accelerations`` (T, K, 3, world, m/s², as ``SensorInputs.wrist_acc``)."""
-    frames, step = len(paths), acceleration_step(fps)
-    if frames <= 2 * step + 1:
+    frames, bandwidth = len(paths), _bandwidth(fps)
+    if frames <= 2 * bandwidth:
         return paths
     operator = acceleration_operator(frames, fps)
-    bandwidth = step + acceleration_window(fps) // 2
     fitted = np.array(paths, dtype=np.float64)
     for k in range(paths.shape[1]):
         correction = path_corrections(paths[:, k], accelerations[:, k], operator, bandwidth, ACCELERATION_WEIGHT,
-                                      measured_frames(accelerations[:, k]))
+                                      measured_frames(accelerations[:, k], fps))
         fitted[:, k] += eased(gaussian_filter1d(correction, SMOOTH_FRAMES * fps / FPS, axis=0, mode="nearest"), MAX_CORRECTION_M)
     return fitted

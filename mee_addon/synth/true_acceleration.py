@@ -22,8 +22,10 @@ def acceleration_at(positions: np.ndarray, fps: float, times: np.ndarray, averag
     p = np.asarray(positions, dtype=np.float64)
     path = make_interp_spline(np.arange(len(p)) / fps, p, k=3)
     end = (len(p) - 1) / fps
+    instant = path(np.clip(times, 0.0, end), nu=2)
     if averaged_over_s <= 0.0:
-        return path(np.clip(times, 0.0, end), nu=2)
+        return instant
     before, after = np.clip(times - averaged_over_s / 2, 0.0, end), np.clip(times + averaged_over_s / 2, 0.0, end)
-    span = np.maximum(after - before, 1e-9).reshape((-1,) + (1,) * (p.ndim - 1))
-    return (path(after, nu=1) - path(before, nu=1)) / span
+    span = (after - before).reshape((-1,) + (1,) * (p.ndim - 1))
+    # Wholly past an end the span is empty: the end's value is held there, as without the average.
+    return np.where(span > 1e-6, (path(after, nu=1) - path(before, nu=1)) / np.maximum(span, 1e-6), instant)
