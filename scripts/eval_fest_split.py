@@ -2,7 +2,7 @@
 
 Usage: python scripts/eval_fest_split.py [--weights LABEL=PATH ...] [--overlap N ...] [--smooth S ...] [--mirror 0|1 ...]
                                          [--reach 0|1 ...] [--lock-feet 0|1 ...] [--watch-paths 0|1 ...] [--head-pin 0|1 ...]
-                                         [--watches ideal|noisy|real|real-unfiltered ...] [--other-body] [--mirrored]
+                                         [--watches ideal|noisy|real|real-unfiltered|real-dropouts|real-dropouts-unmarked ...] [--other-body] [--mirrored]
                                          [--archive FILE] [--out TABLE.md] [--json]
 Reads the validation clips straight from the archive (the fixed split of
 ``mee_addon.estimation.dataset``: unseen styles, then other takes of seen styles), synthesises
@@ -19,6 +19,9 @@ simulates real ones (``train.SensorNoise``: heading, drift, tilt, bias, noise, d
 errors for every model) instead of their ideal signals, ``--watches real`` reads a real watch's
 true acceleration as calibration filters it (``dataset.measured_acceleration_as_trained``) and
 ``real-unfiltered`` the same smoothed alone, as calibration read it before 2026-12-24;
+``real-dropouts`` as ``real`` with one Bluetooth dropout per watch (``DROPOUT_S``, the watch app
+repeating its last sample) marked as calibration marks it (``watch_paths.unmeasured``), and
+``real-dropouts-unmarked`` the same read as measured, as before those marks;
 ``--other-body`` also scores the unseen styles performed by a body unlike the archive's
 performer (``OTHER_BODY``: taller, longer legs, shorter arms), the clips' own rotations on it;
 ``--mirrored`` performed left-handed, as their mirror images (``estimation.mirror``).
@@ -49,9 +52,10 @@ from mee_addon.estimation import dataset  # noqa: E402
 from mee_addon.estimation.checkpoint import DEFAULT_WEIGHTS  # noqa: E402
 from mee_addon.estimation.evaluate import evaluate_motion  # noqa: E402
 from mee_addon.estimation.infer import DEFAULT_OVERLAP, DEFAULT_SMOOTH_FRAMES, Estimator  # noqa: E402
-from mee_addon.estimation.inputs import from_motion  # noqa: E402
+from mee_addon.estimation.inputs import SensorInputs, from_motion  # noqa: E402
 from mee_addon.estimation.mirror import mirror_motion  # noqa: E402
 from mee_addon.estimation.train import with_watch_errors  # noqa: E402
+from mee_addon.estimation.watch_paths import unmeasured  # noqa: E402
 from mee_addon.motion import Motion, resample_motion  # noqa: E402
 from mee_addon.retarget import retarget  # noqa: E402
 from mee_addon.skeleton import SMPL_JOINTS  # noqa: E402
@@ -84,12 +88,39 @@ TRUE_ACCELERATION_READ = {"real": dataset.measured_acceleration_as_trained,
                           "real-unfiltered": lambda acc, fps: smooth_acceleration(acc, dataset.acceleration_window(fps))}
 
 
-def true_acceleration_read(motion: Motion, read: Callable[[np.ndarray, float], np.ndarray]) -> np.ndarray:
+#: ``--watches``: real watches with dropouts, marked (True) or read as measured.
+DROPOUTS = {"real-dropouts": True, "real-dropouts-unmarked": False}
+#: How long each watch's dropout lasts in ``--watches real-dropouts`` (s, uniform); it starts
+#: anywhere but the clip's first and last 20 frames.
+DROPOUT_S = (0.2, 0.6)
+
+
+def true_acceleration(motion: Motion) -> np.ndarray:
     """Both wrists' world accelerations (T, 2, 3) as a watch on each reports them, averaged over its
-    30 Hz sample (``synth.true_acceleration``), then read by ``read``."""
+    30 Hz sample (``synth.true_acceleration``)."""
     wrists = motion.joint_positions()[:, list(dataset.WRISTS)].reshape(motion.num_frames, -1)
     true = acceleration_at(wrists, motion.fps, np.arange(motion.num_frames) / motion.fps, 1.0 / dataset.FPS)
-    return read(true, motion.fps).reshape(-1, 2, 3)
+    return true.reshape(-1, 2, 3)
+
+
+def true_acceleration_read(motion: Motion, read: Callable[[np.ndarray, float], np.ndarray]) -> np.ndarray:
+    """``true_acceleration`` read by ``read``."""
+    return read(true_acceleration(motion).reshape(motion.num_frames, -1), motion.fps).reshape(-1, 2, 3)
+
+
+def with_dropouts(sensors: SensorInputs, motion: Motion, seed: int, marked: bool) -> SensorInputs:
+    """Real watches (``--watches real``), each losing one run of samples (``DROPOUT_S``) that its app
+    fills by repeating the last one, and those frames marked as calibration marks them or not."""
+    rng = np.random.default_rng(seed)
+    true, fps = true_acceleration(motion), motion.fps
+    share = np.zeros(true.shape[:2])
+    for k in range(2):
+        length = int(rng.integers(round(DROPOUT_S[0] * fps), round(DROPOUT_S[1] * fps) + 1))
+        first = int(rng.integers(20, max(21, len(true) - 20 - length)))
+        true[first:first + length, k] = true[first - 1, k]
+        share[first:first + length, k] = 1.0
+    read = dataset.measured_acceleration_as_trained(true.reshape(len(true), -1), fps).reshape(true.shape)
+    return replace(sensors, wrist_acc=read, wrist_acc_measured=~unmeasured(share, fps) if marked else None)
 
 
 def frame_mean(rows: list[dict]) -> dict:
@@ -123,7 +154,7 @@ def main() -> int:
                              "(default); 0: not")
     parser.add_argument("--head-pin", nargs="+", type=int, choices=(0, 1), default=[1],
                         help="1: the body's quick motion put on the head's, as in a take's motion (default); 0: not")
-    parser.add_argument("--watches", nargs="+", choices=("ideal", "noisy", *TRUE_ACCELERATION_READ), default=["ideal"],
+    parser.add_argument("--watches", nargs="+", choices=("ideal", "noisy", *TRUE_ACCELERATION_READ, *DROPOUTS), default=["ideal"],
                         help="the watches' signals: ideal (default), with real watches' errors as training simulates "
                              "them, or real watches' true accelerations filtered by calibration (real) or smoothed alone")
     parser.add_argument("--other-body", action="store_true", help="also score the unseen styles on another body")
@@ -181,6 +212,8 @@ def main() -> int:
                     sensors["noisy"] = with_watch_errors(sensors["ideal"], seed=zlib.crc32(f"{name} {member.name}".encode()))
                 for read in [w for w in args.watches if w in TRUE_ACCELERATION_READ]:
                     sensors[read] = replace(sensors["ideal"], wrist_acc=true_acceleration_read(clip, TRUE_ACCELERATION_READ[read]))
+                for read in [w for w in args.watches if w in DROPOUTS]:
+                    sensors[read] = with_dropouts(sensors["ideal"], clip, zlib.crc32(member.name.encode()), DROPOUTS[read])
                 made = {}  # each model's estimate of the clip, made once and scored every way it is made into a motion
                 for label, (estimator, reach, locked, on, pin, watches) in estimators.items():
                     key = (id(estimator), watches)  # one estimator per model and its settings (models_run)

@@ -28,7 +28,7 @@ from mee_addon.stages import run_stage
 from mee_addon.synth import protocol as performed
 from mee_addon.synth.rig import camera_in_head_rotation
 
-CALIBRATED_KEYS = {"time_s", "wrist_rot", "wrist_acc", "head_rot", "head_pos", "performance_start"}
+CALIBRATED_KEYS = {"time_s", "wrist_rot", "wrist_acc", "wrist_acc_measured", "head_rot", "head_pos", "performance_start"}
 
 
 def copy_take(source: Path, target: Path) -> Path:
@@ -286,3 +286,47 @@ def test_the_camera_s_accelerometer_takes_tracking_s_frame_to_frame_noise_out_of
     velocity_error = np.linalg.norm(np.diff(head - gt["head_pos"], axis=0), axis=-1).mean() * float(gt["fps"])
     noise = np.sqrt(2.0) * POSITION_NOISE_M * float(gt["fps"])  # what the noise alone gives a frame's velocity, roughly
     assert velocity_error < 0.3 * noise, (velocity_error, noise)
+
+
+def _watch_rows(path: Path) -> tuple[str, list[str], list[list[str]]]:
+    lines = path.read_text().splitlines()
+    separator = ";" if lines[0].count(";") > lines[0].count(",") else ","
+    return separator, lines[0].split(separator), [line.split(separator) for line in lines[1:]]
+
+
+def test_a_watch_s_bluetooth_dropouts_are_marked_unmeasured_and_nothing_else(take, tmp_path):
+    """The left watch loses 0.4 s of samples mid-walk; the right one's app repeats its last sample
+    over 0.4 s. Their frames must not be fitted as measured (the wrists' paths would follow an
+    acceleration no watch saw); every other frame of the performance still is."""
+    # Untouched, only the frames past the end of a recording and those whose filter reaches there are unmeasured.
+    before = take["npz"]["wrist_acc_measured"]
+    for k, side in enumerate(("left", "right")):
+        assert take["json"]["watches"][side]["held_frames"] <= (~before[:, k]).sum() <= take["json"]["watches"][side]["held_frames"] + 4
+    folder = copy_take(take["dir"], tmp_path / "take")
+    times = take["npz"]["time_s"]
+    start = float(times[int(take["npz"]["performance_start"])]) + 0.6
+    lost = (start, start + 0.4)
+    for side in ("left", "right"):
+        separator, header, rows = _watch_rows(folder / f"watch_{side}.csv")
+        clock = header.index("motionTimestamp_sinceReboot(s)")
+        offset = take["json"]["watches"][side]["sync"]["offset_s"]
+        inside = [k for k, row in enumerate(rows) if lost[0] < float(row[clock]) - offset < lost[1]]
+        assert len(inside) >= 10
+        if side == "left":
+            rows = [row for k, row in enumerate(rows) if k not in inside]
+        else:
+            values = [k for k, name in enumerate(header) if name.startswith("motion") and k != clock]
+            for k in inside:
+                rows[k] = [rows[inside[0] - 1][c] if c in values else cell for c, cell in enumerate(rows[k])]
+        (folder / f"watch_{side}.csv").write_text("\n".join(separator.join(row) for row in [header, *rows]) + "\n")
+    run_stage(folder, "import")
+    run_stage(folder, "calibrate")
+    with np.load(folder / "calibrated.npz") as data:
+        measured = data["wrist_acc_measured"]
+    performance = times >= times[int(take["npz"]["performance_start"])]
+    dropped = (times > lost[0] + 0.05) & (times < lost[1] - 0.05)
+    near = (times > lost[0] - 0.3) & (times < lost[1] + 0.3)
+    assert not measured[dropped].any()
+    assert np.array_equal(measured[performance & ~near], before[performance & ~near])
+    summary = json.loads((folder / "calibration.json").read_text())["watches"]
+    assert all(10 <= summary[side]["unmeasured_frames"] - (~before[:, k]).sum() <= 30 for k, side in enumerate(("left", "right")))

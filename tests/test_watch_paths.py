@@ -12,6 +12,7 @@ from mee_addon.estimation.watch_paths import MAX_CORRECTION_M, acceleration_oper
 from mee_addon.motion import resample_motion
 from mee_addon.retarget import retarget
 from mee_addon.skeleton import WRISTS
+from mee_addon.synth.true_acceleration import acceleration_at
 
 FPS = dataset.FPS
 
@@ -64,6 +65,30 @@ def test_frames_past_a_watch_s_recording_keep_f_est_s_wrist():
     beyond = slice(end + 15, None)
     assert np.abs(fitted[beyond, 0] - estimated[beyond, 0]).max() < 0.005
     assert _rms_velocity(fitted[beyond, 1], truth[beyond, 1]) < 0.3 * _rms_velocity(estimated[beyond, 1], truth[beyond, 1])
+
+
+def test_a_dropout_calibration_marked_keeps_f_est_s_wrist_and_the_other_frames_are_fitted():
+    """Over a Bluetooth dropout the app repeats a sample, and after the filter the values no longer
+    repeat; calibration marks those frames (``wrist_acc_measured``), and the fit leaves them to F_est."""
+    truth = _walk().joint_positions()[:, WRISTS]
+    t = np.arange(len(truth))[:, None] / FPS
+    held = slice(60, 75)
+    frames = len(truth)
+    true_acceleration = acceleration_at(truth.reshape(frames, -1), FPS, np.arange(frames) / FPS, 1.0 / FPS).reshape(frames, 2, 3)
+    true_acceleration[held, 0] = true_acceleration[held.start - 1, 0]
+    acceleration = dataset.measured_acceleration_as_trained(true_acceleration, FPS)
+    estimated = truth + 0.03 * np.sin(2 * np.pi * 2.0 * t)[:, None]
+    measured = np.ones((len(truth), 2), dtype=bool)
+    measured[held.start - 8:held.stop + 8, 0] = False
+    blind, marked = watch_paths(estimated, acceleration, FPS), watch_paths(estimated, acceleration, FPS, measured)
+    inside = slice(held.start - 4, held.stop + 4)
+    # Fitted as measured, the held value throws the wrist 19 cm off (F_est's own: 5 cm); marked, 5 cm.
+    worst = {name: np.linalg.norm(p[inside, 0] - truth[inside, 0], axis=-1).max()
+             for name, p in (("estimated", estimated), ("blind", blind), ("marked", marked))}
+    assert worst["marked"] < 1.3 * worst["estimated"] and worst["blind"] > 2.5 * worst["estimated"], worst
+    np.testing.assert_array_equal(marked[:, 1], blind[:, 1])
+    outside = slice(held.stop + 30, None)
+    assert _rms_velocity(marked[outside, 0], truth[outside, 0]) < 0.3 * _rms_velocity(estimated[outside, 0], truth[outside, 0])
 
 
 def test_the_arms_reach_the_watches_paths_and_nothing_else_moves():

@@ -45,6 +45,7 @@ class Calibration:
         return {"time_s": self.times,
                 "wrist_rot": np.stack([wrist.calibrated.rot for wrist in self.wrists.values()], axis=1),
                 "wrist_acc": np.stack([wrist.calibrated.acc for wrist in self.wrists.values()], axis=1),
+                "wrist_acc_measured": np.stack([~wrist.unmeasured for wrist in self.wrists.values()], axis=1),
                 "performance_start": np.array(self.performance_start), **head}
 
     def to_json(self, plots: list[str]) -> dict:
@@ -63,4 +64,4 @@ class Calibration:
         return {"file": self.watches[side].file, "R_r_g": calibration.R_ref_world.tolist(),
                 "R_S_j": calibration.R_device_wrist.tolist(), "board_spread_deg": round(calibration.board_spread_deg, 3),
                 "tpose_spread_deg": round(calibration.tpose_spread_deg, 3), "sync": self.clocks[side].to_json(),
-                "held_frames": int(wrist.held.sum())}
+                "held_frames": int(wrist.held.sum()), "unmeasured_frames": int(wrist.unmeasured.sum())}

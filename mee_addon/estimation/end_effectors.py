@@ -36,12 +36,14 @@ CORRECTION_SMOOTH_S = 4 / 30
 
 
 def reach_end_effectors(motion: Motion, end_effectors: np.ndarray | None, wrist_acc: np.ndarray | None = None,
-                        transforms: tuple[np.ndarray, np.ndarray] | None = None) -> Motion:
+                        transforms: tuple[np.ndarray, np.ndarray] | None = None,
+                        wrist_acc_measured: np.ndarray | None = None) -> Motion:
     """``motion`` with its wrists and ankles moved towards F_ee's (T, 4, 3, world; ``END_EFFECTORS``'
     order) by the slowly varying part of the difference, then, given the watches' accelerations
     (T, 2, 3, world), its wrists along the paths those say (``watch_paths``). Either may be None;
     the arms and legs reach all their targets at once. ``transforms``: the motion's
-    ``global_transforms()`` where the caller already has them."""
+    ``global_transforms()`` where the caller already has them; ``wrist_acc_measured`` (T, 2): the
+    frames whose acceleration a watch measured (None: all)."""
     transforms = motion.global_transforms() if transforms is None else transforms
     pos = transforms[0]
     ends = list(END_EFFECTORS)
@@ -50,5 +52,5 @@ def reach_end_effectors(motion: Motion, end_effectors: np.ndarray | None, wrist_
         targets = targets + gaussian_filter1d(end_effectors - targets, CORRECTION_SMOOTH_S * motion.fps, axis=0, mode="nearest")
     if wrist_acc is not None:
         wrists = [ends.index(w) for w in WRISTS]
-        targets[:, wrists] = watch_paths(targets[:, wrists], wrist_acc, motion.fps)
+        targets[:, wrists] = watch_paths(targets[:, wrists], wrist_acc, motion.fps, wrist_acc_measured)
     return reach(motion, {LIMB_OF_END[end]: targets[:, k] for k, end in enumerate(ends)}, transforms)

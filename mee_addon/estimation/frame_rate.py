@@ -44,8 +44,10 @@ def to_model_clock(inputs: SensorInputs, times: np.ndarray) -> tuple[SensorInput
         return inputs, times
     model_times = model_clock(times)
     at = Interpolation.between(times, model_times)
+    # A frame between two is measured where both are.
+    measured = None if inputs.wrist_acc_measured is None else at.linear(inputs.wrist_acc_measured) > 1.0 - 1e-9
     resampled = SensorInputs(FPS, at.linear(inputs.head_pos), at.slerp_matrices(inputs.head_rot),
-                             at.slerp_matrices(inputs.wrist_rot), at.linear(inputs.wrist_acc))
+                             at.slerp_matrices(inputs.wrist_rot), at.linear(inputs.wrist_acc), measured)
     return resampled, model_times
 
 
@@ -60,5 +62,5 @@ def to_video_frames(estimate: Estimate, floor: np.ndarray, model_times: np.ndarr
     ends = None if estimate.end_effectors is None else at.linear(estimate.end_effectors)
     head = None if estimate.head_pos is None else at.linear(estimate.head_pos)
     resampled = Estimate(at.linear(estimate.root), at.slerp_matrices(estimate.rotations), at.linear(estimate.contact_prob), ends,
-                         sensors.wrist_acc, head)
+                         sensors.wrist_acc, head, sensors.wrist_acc_measured)
     return resampled, at.linear(floor)

@@ -154,7 +154,8 @@ class Estimator:
                                       for a in (root, sixd, ends, head))
         rotations = rt.sixd_to_matrix(torch.from_numpy(sixd)).numpy()
         contact = torch.sigmoid(logits / total[:, None]).double().numpy()
-        return Estimate(root, rotations, contact, ends if self.model.cfg.two_stage else None, inputs.wrist_acc, head)
+        return Estimate(root, rotations, contact, ends if self.model.cfg.two_stage else None, inputs.wrist_acc, head,
+                        inputs.wrist_acc_measured)
 
     def _windows(self, head_pos: torch.Tensor, head_rot: torch.Tensor, wrist_rot: torch.Tensor,
                  wrist_acc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -29,14 +29,18 @@ class SensorInputs:
     head_rot: np.ndarray  # (T, 3, 3) head joint rotation, world
     wrist_rot: np.ndarray  # (T, 2, 3, 3) wrist joint rotations [left, right], world
     wrist_acc: np.ndarray  # (T, 2, 3) wrist accelerations, world, m/s^2, as equation 3 and the window-7 average derive them
+    #: (T, 2) bool: frames whose acceleration a watch measured (calibration's ``wrist_acc_measured``;
+    #: None: all of them, as a clip's ideal sensors and calibrations from before it).
+    wrist_acc_measured: np.ndarray | None = None
 
     @property
     def num_frames(self) -> int:
         return len(self.head_pos)
 
     def slice(self, start: int, stop: int | None = None) -> SensorInputs:
+        measured = None if self.wrist_acc_measured is None else self.wrist_acc_measured[start:stop]
         return SensorInputs(self.fps, self.head_pos[start:stop], self.head_rot[start:stop],
-                            self.wrist_rot[start:stop], self.wrist_acc[start:stop])
+                            self.wrist_rot[start:stop], self.wrist_acc[start:stop], measured)
 
 
 def from_motion(motion: Motion) -> SensorInputs:
@@ -57,9 +61,10 @@ def read_calibrated(path: str | os.PathLike) -> tuple[SensorInputs, np.ndarray, 
             raise InputError(path, f"lacks {missing} (head poses come from the camera alignment)",
                              "Run the SLAM stage, then calibrate again: python -m mee_addon run TAKE --stage slam calibrate")
         arrays = {k: np.asarray(data[k], dtype=np.float64) for k in CALIBRATED_KEYS}
+        measured = np.asarray(data["wrist_acc_measured"], dtype=bool) if "wrist_acc_measured" in data else None
     times = arrays["time_s"]
     if len(times) < 2:
         raise InputError(path, "holds fewer than two frames", "Re-run the calibration stage on a longer video")
     fps = float(1.0 / np.median(np.diff(times)))
-    inputs = SensorInputs(fps, arrays["head_pos"], arrays["head_rot"], arrays["wrist_rot"], arrays["wrist_acc"])
+    inputs = SensorInputs(fps, arrays["head_pos"], arrays["head_rot"], arrays["wrist_rot"], arrays["wrist_acc"], measured)
     return inputs, times, int(arrays["performance_start"])

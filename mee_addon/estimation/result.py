@@ -24,6 +24,7 @@ class Estimate:
     end_effectors: np.ndarray | None = None  # (T, 4, 3) F_ee's wrists and ankles in the world
     wrist_acc: np.ndarray | None = None  # (T, 2, 3) the watches' world accelerations it read, m/s^2
     head_pos: np.ndarray | None = None  # (T, 3) the head it read, world, smoothed as the body is
+    wrist_acc_measured: np.ndarray | None = None  # (T, 2) bool: which of those a watch measured (None: all)
 
     def motion(self, skeleton: Skeleton, fps: float, limbs_reach: bool = True, feet_locked: bool = True,
                toes_z: np.ndarray | None = None, wrists_follow_watches: bool = True, on_the_head: bool = True) -> Motion:
@@ -46,5 +47,5 @@ class Estimate:
         ends = self.end_effectors if limbs_reach else None
         wrist_acc = self.wrist_acc if wrists_follow_watches else None
         if ends is not None or wrist_acc is not None:
-            motion = reach_end_effectors(motion, ends, wrist_acc, transforms)
+            motion = reach_end_effectors(motion, ends, wrist_acc, transforms, self.wrist_acc_measured)
         return lock_feet(motion, self.contact_prob, toes_z) if feet_locked else motion

@@ -26,7 +26,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from ..acceleration_paths import convolution, eased, path_corrections, second_difference
 from ..imu_acceleration import box_weights, equation_3_weights
-from .dataset import FPS, filter_lengths
+from .dataset import FPS, filter_lengths, measured_acceleration_as_trained
 
 #: Weight (s⁴) of the acceleration's misfit against the path's distance from F_est's: a
 #: crossover at 3.2 rad/s (0.5 Hz). Tried on the unseen styles (unsmoothed output; watches with 0.15 m/s² of noise
@@ -60,6 +60,20 @@ def _bandwidth(fps: float) -> int:
     return len(box_weights(box)) // 2 + len(equation_3_weights(step)) // 2 + 1
 
 
+#: A frame's acceleration counts as measured while no more than this share of its filter's weight
+#: falls where the watch sent nothing new (unseen styles, one 0.2-0.6 s dropout per watch and
+#: clip: 0.1 and 0.25 alike, 0.5 and 0.75 0.5 and 1.5 cm/s worse; weights README).
+MAX_UNMEASURED_SHARE = 0.25
+
+
+def unmeasured(share: np.ndarray, fps: float) -> np.ndarray:
+    """Frames (T, ...) whose acceleration, filtered as training's, takes more than
+    ``MAX_UNMEASURED_SHARE`` of its weight from time without a new sample, given that time's share
+    of each frame (T, ...): a dropout is marked as far as it reaches into the values, no further."""
+    share = np.asarray(share, dtype=np.float64)
+    return measured_acceleration_as_trained(share.reshape(len(share), -1), fps).reshape(share.shape) > MAX_UNMEASURED_SHARE
+
+
 def measured_frames(acceleration: np.ndarray, fps: float) -> np.ndarray:
     """(T,) frames where a watch's acceleration (T, 3) says something of the path's own frames: not
     a repeat of the frame before, as where the recording ended early and calibration held its last
@@ -74,9 +88,10 @@ def measured_frames(acceleration: np.ndarray, fps: float) -> np.ndarray:
     return measured
 
 
-def watch_paths(paths: np.ndarray, accelerations: np.ndarray, fps: float) -> np.ndarray:
+def watch_paths(paths: np.ndarray, accelerations: np.ndarray, fps: float, measured: np.ndarray | None = None) -> np.ndarray:
     """Wrist paths (T, K, 3, world) as close to ``paths`` as their accelerations let them be
-    while matching ``accelerations`` (T, K, 3, world, m/s², as ``SensorInputs.wrist_acc``)."""
+    while matching ``accelerations`` (T, K, 3, world, m/s², as ``SensorInputs.wrist_acc``) where
+    ``measured`` (T, K; None: everywhere) says a watch measured them."""
     frames, bandwidth = len(paths), _bandwidth(fps)
     if frames <= 2 * bandwidth:
         return paths
@@ -84,6 +99,6 @@ def watch_paths(paths: np.ndarray, accelerations: np.ndarray, fps: float) -> np.
     fitted = np.array(paths, dtype=np.float64)
     for k in range(paths.shape[1]):
         correction = path_corrections(paths[:, k], accelerations[:, k], operator, bandwidth, ACCELERATION_WEIGHT,
-                                      measured_frames(accelerations[:, k], fps))
+                                      measured_frames(accelerations[:, k], fps) & (True if measured is None else measured[:, k]))
         fitted[:, k] += eased(gaussian_filter1d(correction, SMOOTH_FRAMES * fps / FPS, axis=0, mode="nearest"), MAX_CORRECTION_M)
     return fitted
