@@ -328,5 +328,10 @@ def test_a_watch_s_bluetooth_dropouts_are_marked_unmeasured_and_nothing_else(tak
     near = (times > lost[0] - 0.3) & (times < lost[1] + 0.3)
     assert not measured[dropped].any()
     assert np.array_equal(measured[performance & ~near], before[performance & ~near])
-    summary = json.loads((folder / "calibration.json").read_text())["watches"]
-    assert all(10 <= summary[side]["unmeasured_frames"] - (~before[:, k]).sum() <= 30 for k, side in enumerate(("left", "right")))
+    calibration = json.loads((folder / "calibration.json").read_text())
+    assert all(10 <= calibration["watches"][side]["unmeasured_frames"] - (~before[:, k]).sum() <= 30
+               for k, side in enumerate(("left", "right")))
+    # The animator is told where, once per watch; the untouched take's recording ends are no finding.
+    missing = [f["message"] for f in calibration["findings"] if f["code"] == "watch_samples_missing"]
+    assert len(missing) == 2 and all(f"{lost[0]:.1f}" in m or f"{lost[0] - 0.1:.1f}" in m for m in missing), missing
+    assert "watch_samples_missing" not in [f["code"] for f in take["json"]["findings"]]

@@ -37,13 +37,15 @@ CAMERA_NPZ = "camera.npz"
 
 
 def _watch_findings(watches: dict[str, Watch], clocks: dict[str, WatchClock], found: WatchSegments,
-                    wrists: dict[str, WristResult], segments: dict[str, Segment]) -> list[Finding]:
+                    wrists: dict[str, WristResult], segments: dict[str, Segment], times: np.ndarray) -> list[Finding]:
     """What the watches' calibration says went wrong in the protocol (``found`` on the video's clock)."""
     moved = [finding for side, watch in watches.items() if found.board_search is not None
              for finding in checks.board_moved(watch.stream, clocks[side].offset_s, found.board_search, side)]
     swapped = checks.watches_swapped(wrists["left"].calibration, wrists["right"].calibration,
                                      (watches["left"].file, watches["right"].file))
-    return [*moved, *swapped, *checks.low_confidence(segments)]
+    missing = [finding for side, wrist in wrists.items()
+               for finding in checks.watch_samples_missing(side, wrist.unmeasured, wrist.held, times)]
+    return [*moved, *swapped, *missing, *checks.low_confidence(segments)]
 
 
 def run(run: StageRun) -> dict:
@@ -74,7 +76,8 @@ def run(run: StageRun) -> dict:
     camera = calibrate_camera(take.path(CAMERA_NPZ) if take.has(CAMERA_NPZ) else None, take.video_path, segments, times, fps,
                               start, take.spec.board, take.spec.camera_rig, telemetry, gravity,
                               imported.video.stabilised)
-    findings = [*sync.findings, *clock_findings, *_watch_findings(watches, clocks, found, wrists, segments), *camera.findings]
+    findings = [*sync.findings, *clock_findings, *_watch_findings(watches, clocks, found, wrists, segments, times),
+                *camera.findings]
     calibration = Calibration(times, segments, start, take.spec.swap_watches, watches, sync, clocks, wrists, camera, gravity,
                               video, telemetry.gyro, findings)
     run.report(0.9, "writing results and plots")
