@@ -114,9 +114,9 @@ def with_dropouts(sensors: SensorInputs, motion: Motion, seed: int, marked: bool
     rng = np.random.default_rng(seed)
     true, fps = true_acceleration(motion), motion.fps
     share = np.zeros(true.shape[:2])
-    for k in range(2):
+    for k in range(2 if len(true) > 40 + DROPOUT_S[1] * fps else 0):  # a clip too short keeps its samples
         length = int(rng.integers(round(DROPOUT_S[0] * fps), round(DROPOUT_S[1] * fps) + 1))
-        first = int(rng.integers(20, max(21, len(true) - 20 - length)))
+        first = int(rng.integers(20, len(true) - 20 - length))
         true[first:first + length, k] = true[first - 1, k]
         share[first:first + length, k] = 1.0
     read = dataset.measured_acceleration_as_trained(true.reshape(len(true), -1), fps).reshape(true.shape)

@@ -185,16 +185,18 @@ def test_mirror_averaging_with_weights_that_lack_the_rig_s_twists_says_so(tmp_pa
     assert Estimator().mirror is True  # the shipped weights keep their twists
 
 
-def _take_from_motion(folder, motion: Motion, still_frames: int = 30) -> None:
+def _take_from_motion(folder, motion: Motion, still_frames: int = 30, measured: np.ndarray | None = None) -> None:
     """A take as the calibration stage leaves it, built from the motion's ground truth: the
-    first pose held for ``still_frames`` (the protocol's standing still), then the motion."""
+    first pose held for ``still_frames`` (the protocol's standing still), then the motion;
+    ``measured`` (T, 2) the performance's frames whose acceleration the watches measured."""
     index = np.concatenate([np.zeros(still_frames, int), np.arange(motion.num_frames)])
     held = Motion(motion.skeleton, motion.fps, motion.root_translation[index], motion.local_rotations[index])
     s = from_motion(held)
     folder.mkdir()
     write_take(folder, {"video": "head.mp4"})  # a take folder, though estimation reads only calibrated.npz
+    marks = {} if measured is None else {"wrist_acc_measured": np.concatenate([np.ones((still_frames, 2), bool), measured])}
     np.savez(folder / "calibrated.npz", time_s=np.arange(held.num_frames) / held.fps, wrist_rot=s.wrist_rot,
-             wrist_acc=s.wrist_acc, head_rot=s.head_rot, head_pos=s.head_pos, performance_start=still_frames)
+             wrist_acc=s.wrist_acc, head_rot=s.head_rot, head_pos=s.head_pos, performance_start=still_frames, **marks)
     np.savez(folder / "gt.npz", joint_positions=held.joint_positions(), performance_start=still_frames, fps=held.fps)
 
 
@@ -211,6 +213,26 @@ def test_stage_estimates_a_take_and_eval_scores_the_performance(tmp_path, valida
     metrics = evaluate_take(take)
     assert metrics["frames"] == validation_motion.num_frames
     assert metrics["mpjpe_cm"] < 8.0  # the clip's own bones replaced by the learned body at the performer's height
+
+
+@pytest.mark.parametrize("fps", [30.0, 60.0])
+def test_frames_calibration_marked_unmeasured_leave_that_wrist_to_f_est_through_the_stage(tmp_path, validation_motion, fps):
+    """``wrist_acc_measured`` reaches the wrists' fit through the estimate stage, on F_est's clock
+    and back on the video's: the left watch's frames marked change the left wrist there, the
+    right wrist not at all."""
+    motion = resample_motion(validation_motion, fps)
+    measured = np.ones((motion.num_frames, 2), dtype=bool)
+    lost = slice(int(0.5 * fps), int(1.1 * fps))
+    measured[lost, 0] = False
+    made = {}
+    for label, marks in (("all", None), ("marked", measured)):
+        _take_from_motion(tmp_path / label, motion, int(fps), marks)
+        run_stage(tmp_path / label, "estimate", silent)
+        made[label] = load_motion(tmp_path / label / "motion_est.npz").joint_positions()[int(fps):, list(WRISTS)]
+    np.testing.assert_allclose(made["marked"][:, 1], made["all"][:, 1], atol=1e-9)
+    moved = np.linalg.norm(made["marked"][:, 0] - made["all"][:, 0], axis=-1)
+    far = np.abs(np.arange(len(moved)) - (lost.start + lost.stop) / 2) > 2.5 * fps  # the fit's reach is about 2 s
+    assert moved[lost].mean() > 0.01 and moved[far].mean() < 0.2 * moved[lost].mean(), (moved[lost].mean(), moved[far].mean())
 
 
 def test_a_take_set_not_to_hold_planted_feet_keeps_f_est_s_sliding_feet(tmp_path, validation_motion):

@@ -1,10 +1,14 @@
 """A real watch reports its true acceleration; F_est learned from equation 3's, derived from
 positions. The calibration stage turns the one into the other, at the take's frame rate."""
 
+import dataclasses
+from datetime import UTC, datetime
+
 import numpy as np
 import pytest
 
-from mee_addon.capture.imu_stream import smooth_acceleration
+from mee_addon.calibration.wrists import _unmeasured
+from mee_addon.capture.imu_stream import ImuStream, smooth_acceleration
 from mee_addon.estimation import dataset
 from mee_addon.imu_acceleration import ACCEL_STEP, as_equation_3, box_average, finite_difference_acceleration
 from mee_addon.synth.true_acceleration import acceleration_at
@@ -92,3 +96,37 @@ def test_a_watch_sampling_a_clip_resampled_to_60_fps_reads_no_acceleration_that_
     averaged = acceleration_at(at_60, 60.0, times, averaged_over_s=1 / 30)
     assert np.sqrt(np.mean((averaged - truth) ** 2)) < 0.3 * scale
     assert np.sqrt(np.mean((acceleration_at(at_60, 60.0, times) - truth) ** 2)) > 0.8 * scale
+
+
+def _stream(time_s: np.ndarray) -> ImuStream:
+    rng = np.random.default_rng(5)
+    n = len(time_s)
+    return ImuStream(time_s, datetime(2026, 5, 1, tzinfo=UTC), np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)),
+                     rng.normal(0.0, 0.3, (n, 3)), np.tile([0.0, 0.0, -1.0], (n, 1)), np.zeros((n, 3)))
+
+
+@pytest.mark.parametrize("rate_hz, skipped", [(100.0, 0.1), (100.0, 0.2), (30.0, 0.03)])
+def test_a_watch_that_skips_a_tick_here_and_there_is_measured_everywhere(rate_hz, skipped):
+    """Loggers drop single ticks (a 20 ms step in a 100 Hz stream): the samples either side still
+    say what the wrist did within a frame, so no frame of the recording may be left unmeasured."""
+    ticks = np.arange(int(20 * rate_hz)) / rate_hz
+    keep = np.random.default_rng(1).random(len(ticks)) > skipped
+    keep[[0, -1]] = True
+    video = np.arange(30, 570) / 30.0  # inside the recording
+    assert not _unmeasured(_stream(ticks[keep]), video, 30.0).any()
+
+
+def test_a_gap_and_a_run_of_repeated_samples_are_unmeasured_as_far_as_they_reach():
+    ticks = np.arange(2000) / 100.0
+    gap = (ticks > 5.0) & (ticks < 5.4)
+    stream = _stream(ticks[~gap])
+    video = np.arange(30, 570) / 30.0
+    marked = _unmeasured(stream, video, 30.0)
+    assert 4.75 < video[marked].min() and video[marked].max() < 5.65  # no further than the filter reaches
+    assert marked[(video > 5.1) & (video < 5.3)].all()
+    repeated = _stream(ticks)
+    accel = repeated.accel_ms2.copy()
+    held = np.flatnonzero((ticks > 12.0) & (ticks < 12.4))
+    accel[held] = accel[held[0] - 1]
+    again = video[_unmeasured(dataclasses.replace(repeated, accel_ms2=accel), video, 30.0)]
+    assert again.min() > 11.75 and again.max() < 12.65 and len(again) >= 8

@@ -8,7 +8,7 @@ from mee_addon.acceleration_paths import second_difference
 from mee_addon.bvh import read_bvh
 from mee_addon.estimation import dataset
 from mee_addon.estimation.end_effectors import reach_end_effectors
-from mee_addon.estimation.watch_paths import MAX_CORRECTION_M, acceleration_operator, watch_paths
+from mee_addon.estimation.watch_paths import MAX_CORRECTION_M, acceleration_operator, unmeasured, watch_paths
 from mee_addon.motion import resample_motion
 from mee_addon.retarget import retarget
 from mee_addon.skeleton import WRISTS
@@ -78,8 +78,10 @@ def test_a_dropout_calibration_marked_keeps_f_est_s_wrist_and_the_other_frames_a
     true_acceleration[held, 0] = true_acceleration[held.start - 1, 0]
     acceleration = dataset.measured_acceleration_as_trained(true_acceleration, FPS)
     estimated = truth + 0.03 * np.sin(2 * np.pi * 2.0 * t)[:, None]
-    measured = np.ones((len(truth), 2), dtype=bool)
-    measured[held.start - 8:held.stop + 8, 0] = False
+    share = np.zeros((frames, 2))
+    share[held, 0] = 1.0  # frames 60-74 hold frame 59's sample
+    measured = ~unmeasured(share, FPS)
+    assert measured[:, 1].all() and not measured[held.start + 2:held.stop - 2, 0].any()
     blind, marked = watch_paths(estimated, acceleration, FPS), watch_paths(estimated, acceleration, FPS, measured)
     inside = slice(held.start - 4, held.stop + 4)
     # Fitted as measured, the held value throws the wrist 19 cm off (F_est's own: 5 cm); marked, 5 cm.

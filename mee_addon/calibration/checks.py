@@ -186,16 +186,22 @@ def lost_end_carried(carried: dict | None, video_end_s: float) -> list[Finding]:
 
 
 def watch_samples_missing(side: str, unmeasured: np.ndarray, held: np.ndarray, times: np.ndarray) -> list[Finding]:
-    """One finding per run of frames whose acceleration the watch did not measure (``unmeasured``,
-    (T,) at the video's ``times``) inside its recording: runs that reach the frames beyond it
-    (``held``) or the video's ends are the recording's ends, which the take is expected to have."""
+    """One finding per watch naming the runs of frames whose acceleration it did not measure
+    (``unmeasured``, (T,) at the video's ``times``) inside its recording: runs that reach the frames
+    beyond it (``held``) or the video's ends are the recording's ends, which every take has."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], unmeasured.astype(np.int8), [0]])))
     outside = np.concatenate([[True], held, [True]])  # the video's ends count as beyond the recording
+    runs = [(first, last) for first, last in zip(edges[::2], edges[1::2], strict=True)
+            if not (outside[first] or outside[last + 1])]
+    if not runs:
+        return []
+    named = ", ".join(f"{times[first]:.2f}-{times[last - 1]:.2f} s (frames {first}-{last - 1})" for first, last in runs[:5])
+    more = f" and {len(runs) - 5} more" if len(runs) > 5 else ""
+    seconds = sum(last - first for first, last in runs) * float(np.median(np.diff(times)))
     return [Finding("watch_samples_missing", "warning",
-                    f"the {side} watch's acceleration is missing from {times[first]:.2f} to {times[last - 1]:.2f} s "
-                    f"(frames {first}-{last - 1}): it sent no new samples there (a Bluetooth dropout or a gap in its "
-                    "recording), so the wrist there follows the estimate without it; check it in the viewport")
-            for first, last in zip(edges[::2], edges[1::2], strict=True) if not (outside[first] or outside[last + 1])]
+                    f"the {side} watch's acceleration is missing for {seconds:.1f} s in all: {named}{more}. It sent no "
+                    "new samples there (a Bluetooth dropout or a gap in its recording), so the wrist there follows "
+                    "the estimate without it; check it in the viewport")]
 
 
 def low_confidence(segments: dict[str, Segment], threshold: float = 0.5) -> list[Finding]:

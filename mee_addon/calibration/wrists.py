@@ -82,14 +82,19 @@ def _acceleration_as_trained(stream: ImuStream, watch_t: np.ndarray, calibration
 
 def _unmeasured(stream: ImuStream, watch_t: np.ndarray, fps: float) -> np.ndarray:
     """(T,) frames ``watch_paths.unmeasured`` marks, given the share of each frame's time without a
-    new sample: before or after the recording, inside a step between samples over 1.5 times the
-    usual one, or up to a sample that repeats the one before exactly (a watch app's stand-in for
-    samples Bluetooth lost)."""
-    steps = np.diff(stream.time_s)
+    new sample: before or after the recording, or inside a step between new samples (a sample that
+    repeats the one before exactly is a watch app's stand-in for samples Bluetooth lost) longer
+    than two frames or 1.5 usual steps, further than half that from either end. A watch whose
+    samples come unevenly, a tick skipped here and there, is measured; only the middle of a real
+    gap is not."""
     repeated = np.all(stream.accel_ms2[1:] == stream.accel_ms2[:-1], axis=-1)
-    empty = (steps > 1.5 * np.median(steps)) | repeated  # per step between samples
+    fresh = stream.time_s[np.concatenate([[True], ~repeated])]
     wider, margin = _filter_times(watch_t, fps)
     points = wider[:, None] + (np.arange(_COVERAGE_POINTS) + 0.5 - _COVERAGE_POINTS / 2) / (_COVERAGE_POINTS * fps)
-    step = np.clip(np.searchsorted(stream.time_s, points, side="right") - 1, 0, len(steps) - 1)
-    outside = (points < stream.time_s[0]) | (points > stream.time_s[-1])
-    return unmeasured((outside | empty[step]).mean(axis=1), fps)[margin:-margin]
+    empty = (points < stream.time_s[0]) | (points > stream.time_s[-1])
+    if len(fresh) > 1:
+        reach = max(1.5 * float(np.median(np.diff(stream.time_s))), 2.0 / fps)
+        step = np.clip(np.searchsorted(fresh, points, side="right") - 1, 0, len(fresh) - 2)
+        empty |= ((fresh[step + 1] - fresh[step] > reach) & (points - fresh[step] > reach / 2)
+                  & (fresh[step + 1] - points > reach / 2))
+    return unmeasured(empty.mean(axis=1), fps)[margin:-margin]

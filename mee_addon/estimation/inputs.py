@@ -65,6 +65,9 @@ def read_calibrated(path: str | os.PathLike) -> tuple[SensorInputs, np.ndarray, 
     times = arrays["time_s"]
     if len(times) < 2:
         raise InputError(path, "holds fewer than two frames", "Re-run the calibration stage on a longer video")
+    if measured is not None and measured.shape != (len(times), 2):
+        raise InputError(path, f"holds wrist_acc_measured of shape {measured.shape}, not one mark per frame and watch "
+                               f"({len(times)}, 2)", "Run the calibration stage again: python -m mee_addon run TAKE --stage calibrate")
     fps = float(1.0 / np.median(np.diff(times)))
     inputs = SensorInputs(fps, arrays["head_pos"], arrays["head_rot"], arrays["wrist_rot"], arrays["wrist_acc"], measured)
     return inputs, times, int(arrays["performance_start"])

@@ -62,7 +62,7 @@ def _bandwidth(fps: float) -> int:
 
 #: A frame's acceleration counts as measured while no more than this share of its filter's weight
 #: falls where the watch sent nothing new (unseen styles, one 0.2-0.6 s dropout per watch and
-#: clip: 0.1 and 0.25 alike, 0.5 and 0.75 0.5 and 1.5 cm/s worse; weights README).
+#: clip: 0.1 and 0.25 alike; 0.5 and 0.75 worse by 0.5 and 1.5 cm/s; weights README).
 MAX_UNMEASURED_SHARE = 0.25
 
 
