@@ -2,20 +2,22 @@
 session leads into the clip it was built on, and no split rule takes a session for an archive clip."""
 
 import numpy as np
+from conftest import BANDAI_DIR
 
 from mee_addon import rotations as rot
+from mee_addon.bvh import read_bvh
 from mee_addon.estimation import dataset
-from mee_addon.estimation.protocol_clips import LEAD_OUT_S, protocol_sessions
+from mee_addon.estimation.protocol_clips import LEAD_OUT_S, clip_motion, protocol_sessions, rig_turns, turned
+from mee_addon.motion import Motion, resample_motion
 from mee_addon.protocol import SWINGS
-from mee_addon.skeleton import SMPL_JOINTS
+from mee_addon.retarget import retarget
+from mee_addon.skeleton import SMPL_JOINTS, WRISTS
 from mee_addon.synth.timeline import PERFORMANCE_START_S, SEGMENTS
 
 J = SMPL_JOINTS.index
 
 
 def _positions(sessions: dataset.MotionSet, clip: int) -> np.ndarray:
-    from mee_addon.estimation.protocol_clips import clip_motion
-
     return clip_motion(sessions, clip).joint_positions()
 
 
@@ -82,3 +84,35 @@ def test_a_performer_whose_arm_cannot_reach_the_marks_is_passed_over_for_another
         assert "too few of the training performers" in str(error) and "short-armed" in str(error)
     else:
         raise AssertionError("a set of performers the protocol cannot fit made sessions")
+
+
+def _archive_clip() -> Motion:
+    """A recorded clip (CC BY-NC 4.0, see tests/data/bandai), in the archive rig's convention."""
+    return resample_motion(retarget(read_bvh(BANDAI_DIR / "dataset-2_walk-turn-left_active_005.bvh")), dataset.FPS)
+
+
+def test_turning_bones_about_themselves_moves_no_joint_and_no_sensor():
+    clip = _archive_clip()
+    turns = rig_turns(clip)
+    assert np.degrees(rot.quat_angle(turns[J("left_hip")], np.array([0.0, 0.0, 0.0, 1.0]))) > 150  # the rig's half turn
+    again = Motion(clip.skeleton, clip.fps, clip.root_translation, turned(clip.local_rotations, turns))
+    assert np.abs(again.joint_positions() - clip.joint_positions()).max() < 1e-9
+    sensors = [J("head"), *WRISTS]
+    gap = np.einsum("tjab,tjab->tj", again.global_transforms()[1][:, sensors], clip.global_transforms()[1][:, sensors])
+    assert np.abs(gap - 3.0).max() < 1e-9  # the same global rotations (the trace of R1^T R2 is 3)
+
+
+def test_a_session_s_protocol_turns_its_bones_as_its_archive_clip_does():
+    """The synthetic performer's hips, spine and collars carry none of the archive rig's turns
+    about the bones (the hips about half a turn); a session's protocol takes its clip's, so each
+    joint's rotations are in one convention and the blend into the clip turns no bone about itself."""
+    clip = _archive_clip()
+    data = dataset.MotionSet.from_parts(["walk"], [clip.skeleton.offsets], [dataset.clip_arrays(clip)])
+    session = clip_motion(protocol_sessions(data, 1, seed=0), 0)
+    protocol = session.slice(0, round(SEGMENTS["blend"][0] * dataset.FPS))
+    for joint in ("left_hip", "right_hip", "spine1", "left_collar", "right_collar"):
+        gap = np.degrees(rot.quat_angle(rig_turns(protocol)[J(joint)], rig_turns(clip)[J(joint)]))
+        assert gap < 30.0, (joint, gap)  # 155-180 degrees for the hips before sessions took their clip's turns
+    hip = J("left_hip")
+    steps = np.degrees(rot.quat_angle(session.local_rotations[1:, hip], session.local_rotations[:-1, hip]))
+    assert steps.max() < 15.0, steps.max()  # no half turn within the blend

@@ -14,14 +14,24 @@ performed by the training performer from a training clip's first pose, blending 
 clip's first seconds. The windows' augmentations make each session another body, handedness
 and pace. The clips are named ``protocol-NNN`` so that no split rule mistakes them for an
 archive clip.
+
+The synthetic performer's rotations carry none of the archive rig's turns of bones about
+themselves (the hips about half a turn, spine1 a quarter, the collars -84 degrees; weights
+README, run S), which move no joint, so a session's protocol is turned into its clip's
+convention before it blends into the clip. Without that, each leg's rotation targets came in
+two conventions the network could not tell apart by the joints they move, and a model could
+learn one leg in each, so that its mirror images (mirror averaging) met the other.
 """
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
+from .. import rotations as rot
 from ..motion import Motion
-from ..skeleton import SMPL_JOINTS, SMPL_PARENTS, Skeleton
+from ..skeleton import SMPL_JOINTS, SMPL_PARENTS, WRISTS, Skeleton
 from ..synth.protocol import build_session
 from .dataset import FPS, MotionSet, clip_arrays
 
@@ -29,6 +39,37 @@ from .dataset import FPS, MotionSet, clip_arrays
 #: enough to hold the blend's far side and a step or two of the performance, short enough that
 #: the sessions stay a protocol and not more copies of their clips.
 LEAD_OUT_S = 2.0
+#: Joints kept as the synthetic performer turns them: the sensors' (their global rotations are
+#: the head camera's and the watches' readings, which the protocol's calibration defines) and
+#: those without one bone to turn about (the pelvis and chest have several children, the
+#: feet, hands and head none).
+UNTURNED = frozenset({SMPL_JOINTS.index("head"), *WRISTS})
+
+
+def rig_turns(clip: Motion) -> np.ndarray:
+    """Each joint's turn about its own bone in ``clip``, as quaternions (J, 4): the circular mean
+    over the clip of its local rotation's twist about the offset of its one child; identity for
+    ``UNTURNED`` joints and those with no single child."""
+    turns = np.tile([0.0, 0.0, 0.0, 1.0], (clip.skeleton.num_joints, 1))
+    for j in range(clip.skeleton.num_joints):
+        children = clip.skeleton.children(j)
+        if j in UNTURNED or len(children) != 1:
+            continue
+        axis = clip.skeleton.offsets[children[0]] / np.linalg.norm(clip.skeleton.offsets[children[0]])
+        q = clip.local_rotations[:, j]  # x, y, z, w
+        angle = 2.0 * np.arctan2(q[:, :3] @ axis, q[:, 3])
+        mean = np.arctan2(np.sin(angle).mean(), np.cos(angle).mean())
+        turns[j] = rot.axis_angle_to_quat(axis * mean)
+    return turns
+
+
+def turned(quats: np.ndarray, turns: np.ndarray) -> np.ndarray:
+    """Local rotations (T, J, 4) with each joint turned by ``turns`` about its bone: L' = T_p^-1
+    L T_j, so every global rotation becomes G T_j, every joint stays where it was, and a joint
+    with no turn keeps its global rotation."""
+    identity = np.array([0.0, 0.0, 0.0, 1.0])
+    parents = np.array([identity if p < 0 else turns[p] for p in SMPL_PARENTS])
+    return rot.quat_multiply(rot.quat_multiply(rot.quat_conjugate(parents), quats), turns)
 
 
 def clip_motion(data: MotionSet, clip: int) -> Motion:
@@ -56,7 +97,8 @@ def protocol_sessions(data: MotionSet, count: int, seed: int = 0) -> MotionSet:
     while len(parts) < count:
         clip = drawn.pop(0) if drawn else int(rng.integers(len(data.names)))
         try:
-            session = build_session(clip_motion(data, clip), rng)
+            motion = clip_motion(data, clip)
+            session = build_session(motion, rng, partial(turned, turns=rig_turns(motion)))
         except ValueError as error:
             refused.append(f"{data.names[clip]}: {error}")
             if len(refused) > max(10, 2 * count):

@@ -16,6 +16,7 @@ seconds on the video clock (``timeline``).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -132,8 +133,11 @@ class Session:
         return np.arange(self.motion.num_frames) / self.motion.fps
 
 
-def build_session(clip: Motion, rng: np.random.Generator) -> Session:
-    """Protocol poses with sway, then the clip, blended in without a jump, at the clip's frame rate."""
+def build_session(clip: Motion, rng: np.random.Generator,
+                  in_clip_convention: Callable[[np.ndarray], np.ndarray] | None = None) -> Session:
+    """Protocol poses with sway, then the clip, blended in without a jump, at the clip's frame rate.
+    ``in_clip_convention`` re-expresses the protocol's local rotations (T, J, 4) in the clip's
+    rig's convention before the blend, so the blend turns no bone about itself."""
     skeleton = clip.skeleton
     poses = protocol_poses(skeleton)
     n_protocol = int(round(PERFORMANCE_START_S * clip.fps))
@@ -158,6 +162,8 @@ def build_session(clip: Motion, rng: np.random.Generator) -> Session:
     quats[:, 0] = rot.quat_multiply(rot.axis_angle_to_quat(sway_rot), quats[:, 0])
     root = np.column_stack([root_xy, np.full(n_protocol, skeleton.offsets[0][2])]) + sway_pos
     quats = _carry_camera(skeleton, root, quats, t)
+    if in_clip_convention is not None:
+        quats = in_clip_convention(quats)
 
     start, heading = performance_start(clip)
     performance = place_clip(clip, heading, start)
