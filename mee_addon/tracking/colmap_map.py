@@ -50,6 +50,13 @@ class MapOptions:
     #: which scaled a room run's board 16 % short.
     long_pairs: tuple[int, ...] = (8, 16)
     long_pair_inliers: int = 100
+    #: Each pair matched again along the geometry its verification found (COLMAP's guided
+    #: matching): the retry of a map that holds too few keyframes (``solve``), not the default.
+    #: Guided, the street walks whose performers stand still through most of the protocol (pairs
+    #: with little parallax) mapped 60 of 60 keyframes where plain matching mapped 2 and 7; from
+    #: the start it left the last keyframes of two walks up to a tiled wall unmapped (followed
+    #: past the map there, those walks' MPJPE went from 7-11 to 28-40 cm).
+    guided_matching: bool = False
 
     def __post_init__(self) -> None:
         # A step the overlap already matched keeps COLMAP's loose bound: COLMAP skips matched pairs.
@@ -166,6 +173,7 @@ def build_map(image_dir: Path, names: list[str], camera: MapCamera,
     # order pairs reach the threads, so under load a run in a few verified other inliers and
     # mapped otherwise (tests/test_tracking_repeat.py failed in CI); matching keyframes is cheap.
     matching.num_threads = 1
+    matching.guided_matching = options.guided_matching
     pairing = pycolmap.SequentialPairingOptions()
     pairing.overlap = options.overlap
     pairing.quadratic_overlap = False

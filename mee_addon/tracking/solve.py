@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 import tempfile
 import time
 from dataclasses import dataclass
@@ -120,8 +121,8 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     warnings: list[str] = []
     map_options = MapOptions(options.features, options.overlap, threads)
     with tempfile.TemporaryDirectory(prefix="mee_slam.") as tmp:
-        keys, models, attempt, choice, database = _mapped(video, size, info, intrinsics, options, map_options, Path(tmp),
-                                                          seconds, warnings, report, token)
+        keys, models, attempt, choice, database, map_options = _mapped(video, size, info, intrinsics, options, map_options,
+                                                                       Path(tmp), seconds, warnings, report, token)
         if not models:
             raise InputError(video, f"none of its {len(keys.names)} keyframes could be mapped (median "
                              f"{int(np.median(keys.corners))} corners a keyframe): too little texture or motion", _TEXTURE_FIX)
@@ -161,7 +162,7 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     return {
         "frames": info.frames, "fps": info.fps, "working_size": list(size), "keyframes": len(keys.names),
         "mapped_keyframes": len(views), "relocalised_keyframes": sorted(relocalised), "blank_frames": len(keys.blank),
-        "map_attempts": attempt, "models": len(models),
+        "map_attempts": attempt, "guided_matching": map_options.guided_matching, "models": len(models),
         "models_merged": int(np.sum(segment_of != np.arange(len(models)))),
         "solved_fraction": float(np.mean(traj.status == SOLVED)),
         "interpolated_fraction": float(np.mean(traj.status == INTERPOLATED)), "registered_fraction": registered,
@@ -207,22 +208,24 @@ def denser(options: KeyframeOptions) -> KeyframeOptions:
 def _mapped(video: str | os.PathLike, size: tuple[int, int], info: VideoInfo, intrinsics: dict | None,
             options: SolveOptions, map_options: MapOptions, work: Path, seconds: dict[str, float], warnings: list[str],
             report: Report, token: pycolmap.CancellationToken | None
-            ) -> tuple[Keyframes, list[pycolmap.Reconstruction], int, LensChoice, Path]:
-    """Passes 1 and 2: keyframes (the board looked for on the way), the lens, and the map; once
-    more with denser keyframes when the map holds too few of them, and once more with the lens
-    fixed at a bound when self-calibration left the plausible range (a warning says so). The
-    keyframes, the map, which attempt made it, the lens choice, and the COLMAP database of
-    the keyframes' features."""
+            ) -> tuple[Keyframes, list[pycolmap.Reconstruction], int, LensChoice, Path, MapOptions]:
+    """Passes 1 and 2: keyframes (the board looked for on the way), the lens, and the map
+    (``map_or_rematch``); once more with denser keyframes when the map holds too few of them,
+    and once more with the lens fixed at a bound when self-calibration left the plausible range
+    (a warning says so). The keyframes, the map, which attempt made it, the lens choice, the
+    COLMAP database of the keyframes' features, and the options that matched them."""
     board = BoardScan(info) if intrinsics is None else None
     keys = _keyframes(video, size, info, options.keyframes, work / "first", seconds, report, board)
     choice = choose_lens(video, info, intrinsics, board)
-    models, choice = _lens_map(keys, work / "first", choice, info, size, map_options, seconds, report, token)
-    attempt, images = 1, work / "first"
+    models, choice, map_options, images = map_or_rematch(keys, work / "first", choice, info, size, map_options, seconds,
+                                                         report, token)
+    attempt = 1
     if _coverage(models, keys) < MIN_MAP_COVERAGE:
         report(0.0, f"the map holds {100 * _coverage(models, keys):.0f}% of the keyframes: again with keyframes closer together")
-        attempt, images = 2, work / "denser"
-        keys = _keyframes(video, size, info, denser(options.keyframes), images, seconds, report, None)
-        models, choice = _lens_map(keys, images, choice, info, size, map_options, seconds, report, token)
+        attempt = 2
+        keys = _keyframes(video, size, info, denser(options.keyframes), work / "denser", seconds, report, None)
+        models, choice, map_options, images = map_or_rematch(keys, work / "denser", choice, info, size, map_options,
+                                                             seconds, report, token)
     if models and not choice.fixed:
         held, bounds = held_to_range(lens_of(next(iter(models[0].cameras.values()))))
         if bounds:
@@ -231,7 +234,29 @@ def _mapped(video: str | os.PathLike, size: tuple[int, int], info: VideoInfo, in
                             "(docs/charuco-board.md), or use a GoPro the lens table knows")
             choice = LensChoice(held.scaled(info.width, info.height), choice.source, {**choice.details, "held_at": bounds})
             models = _remap(keys, images, MapCamera(held), map_options, seconds, report, token)
-    return keys, models, attempt, choice, images / "database.db"
+    return keys, models, attempt, choice, images / "database.db", map_options
+
+
+def map_or_rematch(keys: Keyframes, work: Path, choice: LensChoice, info: VideoInfo, size: tuple[int, int],
+                   options: MapOptions, seconds: dict[str, float], report: Report,
+                   token: pycolmap.CancellationToken | None
+                   ) -> tuple[list[pycolmap.Reconstruction], LensChoice, MapOptions, Path]:
+    """The map of the keyframes in ``work/images``; where it holds too few of them, the same
+    keyframes matched again guided by each pair's geometry (``MapOptions.guided_matching``, in
+    ``work/guided``) and the map holding more kept. Where a performer stands still (most of the
+    protocol) the keyframes' pairs see almost no parallax, and plain matching can leave no initial
+    pair that grows past its own points. The models, the lens choice, the options that made
+    them (later remaps match the same way) and the folder holding their database."""
+    models, mapped = _lens_map(keys, work, choice, info, size, options, seconds, report, token)
+    if _coverage(models, keys) >= MIN_MAP_COVERAGE or options.guided_matching:
+        return models, mapped, options, work
+    report(0.0, f"the map holds {100 * _coverage(models, keys):.0f}% of the keyframes: matched again along each pair's geometry")
+    guided, rematched = dataclasses.replace(options, guided_matching=True), work / "guided"
+    shutil.copytree(work / "images", rematched / "images")
+    again, again_mapped = _lens_map(keys, rematched, choice, info, size, guided, seconds, report, token)
+    if _coverage(again, keys) > _coverage(models, keys):
+        return again, again_mapped, guided, rematched
+    return models, mapped, options, work
 
 
 def _unit_refined(keys: Keyframes, work: Path, models: list[pycolmap.Reconstruction], choice: LensChoice,
