@@ -17,6 +17,7 @@ import numpy as np
 from mee_addon.capture.video import VideoInfo
 from mee_addon.lens_profiles import HERO9_WIDE
 from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
+from mee_addon.tracking.gyro_check import MapCheck
 from mee_addon.tracking.keyframes import Keyframes
 from mee_addon.tracking.lens_choice import LensChoice
 from mee_addon.tracking.solve import MIN_MAP_COVERAGE, map_or_rematch
@@ -44,7 +45,8 @@ def test_keyframes_that_map_poorly_are_matched_again_along_their_geometry_and_al
     choice = LensChoice(HERO9_WIDE.lens(*SIZE), "given")
     messages: list[str] = []
     models, _, options, folder = map_or_rematch(keys, tmp_path / "first", choice, _info(keys.frames), SIZE,
-                                                MapOptions(threads=1), {}, lambda _, message: messages.append(message), None)
+                                                MapOptions(threads=1), MapCheck(None, FPS), {},
+                                                lambda _, message: messages.append(message), None)
     assert models and models[0].num_reg_images() == len(keys.names)
     if options.guided_matching:  # the retry made it: it says so, and its own folder holds the database it mapped
         assert folder == tmp_path / "first" / "guided" and (folder / "database.db").exists()

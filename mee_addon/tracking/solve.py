@@ -49,6 +49,7 @@ from .colmap_map import (
     seed_everything,
 )
 from .extend import NO_GYRO, extend_past_map, gyro_to_follow
+from .gyro_check import MapCheck, bent
 from .keyframes import MIN_CORNERS, KeyframeOptions, Keyframes, select_keyframes
 from .lens_choice import BoardScan, LensChoice, choose_lens, held_to_range, priors, rounded
 from .merge import agree, camera_poses, merge_overlapping
@@ -120,9 +121,16 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     seconds: dict[str, float] = {}
     warnings: list[str] = []
     map_options = MapOptions(options.features, options.overlap, threads)
+    gyro, no_gyro = gyro_to_follow(read_telemetry(video), info.stabilised)
+    check = MapCheck(gyro, info.fps)
     with tempfile.TemporaryDirectory(prefix="mee_slam.") as tmp:
         keys, models, attempt, choice, database, map_options = _mapped(video, size, info, intrinsics, options, map_options,
-                                                                       Path(tmp), seconds, warnings, report, token)
+                                                                       check, Path(tmp), seconds, warnings, report, token)
+        misfit = check.misfit_deg(models, keys)
+        if bent(misfit):
+            warnings.append(f"the camera's map turns {misfit:.0f}° away from its gyro between two neighbouring keyframes: "
+                            "part of it is likely a misplaced copy of a repeated scene (windows, tiles, parked cars); "
+                            "check the head's path in the viewport")
         if not models:
             raise InputError(video, f"none of its {len(keys.names)} keyframes could be mapped (median "
                              f"{int(np.median(keys.corners))} corners a keyframe): too little texture or motion", _TEXTURE_FIX)
@@ -141,7 +149,6 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     reg.segment = np.where(reg.segment >= 0, segment_of[reg.segment], -1)
     clock = time.perf_counter()
     report(0.98, "following the frames past the map's ends")
-    gyro, no_gyro = gyro_to_follow(read_telemetry(video), info.stabilised)
     extended, followed_by = extend_past_map(video, size, reg, views, cameras, segment_of, info.fps, gyro,
                                             no_gyro or NO_GYRO)
     seconds["extend"] = time.perf_counter() - clock
@@ -162,7 +169,8 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     return {
         "frames": info.frames, "fps": info.fps, "working_size": list(size), "keyframes": len(keys.names),
         "mapped_keyframes": len(views), "relocalised_keyframes": sorted(relocalised), "blank_frames": len(keys.blank),
-        "map_attempts": attempt, "guided_matching": map_options.guided_matching, "models": len(models),
+        "map_attempts": attempt, "guided_matching": map_options.guided_matching,
+        "map_gyro_misfit_deg": _rounded_degrees(misfit), "models": len(models),
         "models_merged": int(np.sum(segment_of != np.arange(len(models)))),
         "solved_fraction": float(np.mean(traj.status == SOLVED)),
         "interpolated_fraction": float(np.mean(traj.status == INTERPOLATED)), "registered_fraction": registered,
@@ -206,8 +214,8 @@ def denser(options: KeyframeOptions) -> KeyframeOptions:
 
 
 def _mapped(video: str | os.PathLike, size: tuple[int, int], info: VideoInfo, intrinsics: dict | None,
-            options: SolveOptions, map_options: MapOptions, work: Path, seconds: dict[str, float], warnings: list[str],
-            report: Report, token: pycolmap.CancellationToken | None
+            options: SolveOptions, map_options: MapOptions, check: MapCheck, work: Path, seconds: dict[str, float],
+            warnings: list[str], report: Report, token: pycolmap.CancellationToken | None
             ) -> tuple[Keyframes, list[pycolmap.Reconstruction], int, LensChoice, Path, MapOptions]:
     """Passes 1 and 2: keyframes (the board looked for on the way), the lens, and the map
     (``map_or_rematch``); once more with denser keyframes when the map holds too few of them,
@@ -217,15 +225,15 @@ def _mapped(video: str | os.PathLike, size: tuple[int, int], info: VideoInfo, in
     board = BoardScan(info) if intrinsics is None else None
     keys = _keyframes(video, size, info, options.keyframes, work / "first", seconds, report, board)
     choice = choose_lens(video, info, intrinsics, board)
-    models, choice, map_options, images = map_or_rematch(keys, work / "first", choice, info, size, map_options, seconds,
-                                                         report, token)
+    models, choice, map_options, images = map_or_rematch(keys, work / "first", choice, info, size, map_options, check,
+                                                         seconds, report, token)
     attempt = 1
     if _coverage(models, keys) < MIN_MAP_COVERAGE:
         report(0.0, f"the map holds {100 * _coverage(models, keys):.0f}% of the keyframes: again with keyframes closer together")
         attempt = 2
         keys = _keyframes(video, size, info, denser(options.keyframes), work / "denser", seconds, report, None)
         models, choice, map_options, images = map_or_rematch(keys, work / "denser", choice, info, size, map_options,
-                                                             seconds, report, token)
+                                                             check, seconds, report, token)
     if models and not choice.fixed:
         held, bounds = held_to_range(lens_of(next(iter(models[0].cameras.values()))))
         if bounds:
@@ -238,33 +246,40 @@ def _mapped(video: str | os.PathLike, size: tuple[int, int], info: VideoInfo, in
 
 
 def map_or_rematch(keys: Keyframes, work: Path, choice: LensChoice, info: VideoInfo, size: tuple[int, int],
-                   options: MapOptions, seconds: dict[str, float], report: Report,
+                   options: MapOptions, check: MapCheck, seconds: dict[str, float], report: Report,
                    token: pycolmap.CancellationToken | None
                    ) -> tuple[list[pycolmap.Reconstruction], LensChoice, MapOptions, Path]:
-    """The map of the keyframes in ``work/images``; where it holds too few of them, the same
-    keyframes matched again guided by each pair's geometry (``MapOptions.guided_matching``, in
-    ``work/guided``) and the map holding more kept. Where a performer stands still (most of the
-    protocol) the keyframes' pairs see almost no parallax, and plain matching can leave no initial
-    pair that grows past its own points. The models, the lens choice, the options that made
-    them (later remaps match the same way) and the folder holding their database."""
-    models, mapped = _lens_map(keys, work, choice, info, size, options, seconds, report, token)
-    if _coverage(models, keys) >= MIN_MAP_COVERAGE or options.guided_matching:
+    """The map of the keyframes in ``work/images``; where it holds too few of them, or the gyro
+    says it is bent (``gyro_check``), the same keyframes matched again guided by each pair's
+    geometry (``MapOptions.guided_matching``, in ``work/guided``) and the better map kept: one
+    the gyro does not call bent before one it does, then the one holding more keyframes. Where
+    a performer stands still (most of the protocol) the keyframes' pairs see almost no parallax,
+    and plain matching can leave no initial pair that grows past its own points; guided, the
+    matches differ enough that a street walk's bent map came out sound. The models, the lens
+    choice, the options that made them (later remaps match the same way) and the folder holding
+    their database."""
+    models, mapped = _lens_map(keys, work, choice, info, size, options, check, seconds, report, token)
+    misfit = check.misfit_deg(models, keys)
+    if (_coverage(models, keys) >= MIN_MAP_COVERAGE and not bent(misfit)) or options.guided_matching:
         return models, mapped, options, work
-    report(0.0, f"the map holds {100 * _coverage(models, keys):.0f}% of the keyframes: matched again along each pair's geometry")
+    why = (f"turns {misfit:.0f}° away from the camera's gyro between two keyframes" if bent(misfit)
+           else f"holds {100 * _coverage(models, keys):.0f}% of the keyframes")
+    report(0.0, f"the map {why}: matched again along each pair's geometry")
     guided, rematched = dataclasses.replace(options, guided_matching=True), work / "guided"
     shutil.copytree(work / "images", rematched / "images")
-    again, again_mapped = _lens_map(keys, rematched, choice, info, size, guided, seconds, report, token)
-    if _coverage(again, keys) > _coverage(models, keys):
+    again, again_mapped = _lens_map(keys, rematched, choice, info, size, guided, check, seconds, report, token)
+    if (not bent(check.misfit_deg(again, keys)), _coverage(again, keys)) > (not bent(misfit), _coverage(models, keys)):
         return again, again_mapped, guided, rematched
     return models, mapped, options, work
 
 
 def _unit_refined(keys: Keyframes, work: Path, models: list[pycolmap.Reconstruction], choice: LensChoice,
-                  size: tuple[int, int], options: MapOptions, seconds: dict[str, float], report: Report,
-                  token: pycolmap.CancellationToken | None) -> tuple[list[pycolmap.Reconstruction], LensChoice]:
+                  size: tuple[int, int], options: MapOptions, check: MapCheck, seconds: dict[str, float],
+                  report: Report, token: pycolmap.CancellationToken | None
+                  ) -> tuple[list[pycolmap.Reconstruction], LensChoice]:
     """A GoPro table lens's map, and the same keyframes mapped again with its focal length
     refined: the one ``keeps_refined`` chooses, by the keyframes each holds, how well each
-    reprojects them and whether the two agree.
+    reprojects them, whether the two agree and whether the gyro calls either bent.
 
     The table holds a model's published calibration, and one camera differs from it by a
     percent or two in focal length. Through such a unit a fixed table lens broke one synthetic
@@ -280,15 +295,18 @@ def _unit_refined(keys: Keyframes, work: Path, models: list[pycolmap.Reconstruct
     moved = lens_of(next(iter(refined[0].cameras.values()))).fx / table.fx - 1.0 if refined else None
     (fixed_keys, fixed_error), (refined_keys, refined_error) = map_quality(models), map_quality(refined)
     maps_agree = agree(camera_poses(refined[0]), camera_poses(models[0])) if models and refined else None
-    kept = keeps_refined(moved, (fixed_keys, fixed_error), (refined_keys, refined_error), maps_agree)
+    fixed_misfit, refined_misfit = check.misfit_deg(models, keys), check.misfit_deg(refined, keys)
+    kept = keeps_refined(moved, (fixed_keys, fixed_error), (refined_keys, refined_error), maps_agree,
+                         (bent(fixed_misfit), bent(refined_misfit)))
     record = {"maps_agree": maps_agree, "keyframes": refined_keys, "error_px": _rounded_error(refined_error),
               "fixed_keyframes": fixed_keys, "fixed_error_px": _rounded_error(fixed_error),
+              "gyro_misfit_deg": _rounded_degrees(refined_misfit), "fixed_gyro_misfit_deg": _rounded_degrees(fixed_misfit),
               "focal_moved": None if moved is None else round(moved, 4), "kept": kept}
     return (refined if kept else models), LensChoice(choice.lens, choice.source, {**choice.details, "focal_refined": record})
 
 
 def keeps_refined(focal_moved: float | None, fixed: tuple[int, float], refined: tuple[int, float],
-                  maps_agree: bool | None = None) -> bool:
+                  maps_agree: bool | None = None, bent_maps: tuple[bool, bool] = (False, False)) -> bool:
     """Whether the map with the table's focal length refined replaces the fixed one: its focal
     length moved (a fraction; None: no map) within MAX_UNIT_FOCAL, and it holds more keyframes
     or as many with a lower mean reprojection error (``map_quality``'s pairs).
@@ -300,14 +318,23 @@ def keeps_refined(focal_moved: float | None, fixed: tuple[int, float], refined: 
     the board than over the walk). Then the map that explains its keyframes better is kept,
     so long as it holds BENT_MAP_MIN_SHARE of the other's keyframes: a small fragment of a
     broken map reprojects well because it is small. None (too few shared keyframes to
-    compare) is judged as agreement."""
+    compare) is judged as agreement. Where the gyro calls one of two disagreeing maps bent
+    (``bent_maps``: the fixed one's, the refined one's), the other is kept: the reprojection
+    errors of a bent and a sound street walk differed by 0.0003 px."""
     if focal_moved is None or abs(focal_moved) > MAX_UNIT_FOCAL:
         return False
     if maps_agree is False:
+        if bent_maps[0] != bent_maps[1]:
+            return bent_maps[0]
         if refined[1] < fixed[1]:
             return refined[0] >= BENT_MAP_MIN_SHARE * fixed[0]
         return fixed[0] < BENT_MAP_MIN_SHARE * refined[0]
     return (refined[0], -refined[1]) > (fixed[0], -fixed[1])
+
+
+def _rounded_degrees(angle: float | None) -> float | None:
+    """A gyro misfit for the record (None: the gyro could not judge the map)."""
+    return None if angle is None else round(angle, 2)
 
 
 def _rounded_error(error: float) -> float | None:
@@ -316,15 +343,15 @@ def _rounded_error(error: float) -> float | None:
 
 
 def _lens_map(keys: Keyframes, work: Path, choice: LensChoice, info: VideoInfo, size: tuple[int, int],
-              options: MapOptions, seconds: dict[str, float], report: Report, token: pycolmap.CancellationToken | None
-              ) -> tuple[list[pycolmap.Reconstruction], LensChoice]:
+              options: MapOptions, check: MapCheck, seconds: dict[str, float], report: Report,
+              token: pycolmap.CancellationToken | None) -> tuple[list[pycolmap.Reconstruction], LensChoice]:
     """The map from the chosen lens, held fixed; to self-calibrate, the map from each prior
     (``lens_choice.PRIORS``, the matches reused) that holds most keyframes and reprojects best,
     and the choice with the prior it started from and what each prior gave."""
     if choice.fixed:
         models = _map(keys, work, MapCamera(choice.lens.scaled(*size)), options, seconds, report, token)
         if choice.source == "profile":
-            return _unit_refined(keys, work, models, choice, size, options, seconds, report, token)
+            return _unit_refined(keys, work, models, choice, size, options, check, seconds, report, token)
         return models, choice
     tried, best = [], None
     for number, prior in enumerate(priors(*size)):
