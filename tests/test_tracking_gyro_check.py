@@ -30,9 +30,11 @@ def mapped(tmp_path_factory, demo_keyframes):
     return work, keys, lens, models
 
 
-def _gyro_of(models, keys, extra_turn_deg: float = 0.0, from_keyframe: int = 3) -> TelemetryStream:
+def _gyro_of(models, keys, extra_turn_deg: float = 0.0, from_keyframe: int = 3, bias_deg_s: float = 0.0,
+             share: float = 1.0) -> TelemetryStream:
     """A gyro that turns as the map does between its keyframes (camera axes, rad/s), with
-    ``extra_turn_deg`` more about the camera's x axis between keyframes ``from_keyframe`` and the next."""
+    ``extra_turn_deg`` more about the camera's x axis between keyframes ``from_keyframe`` and the
+    next, a bias on every axis, and ``share`` of the map's turns (0: a gyro that sees none of them)."""
     poses = camera_poses(models[0])
     frame_of = dict(zip(keys.names, keys.indices.tolist(), strict=True))
     names = sorted(poses, key=frame_of.__getitem__)
@@ -40,6 +42,7 @@ def _gyro_of(models, keys, extra_turn_deg: float = 0.0, from_keyframe: int = 3) 
     R_wc = np.array([poses[n][0] for n in names])
     rates = Rotation.from_matrix(np.swapaxes(R_wc[:-1], 1, 2) @ R_wc[1:]).as_rotvec() / np.diff(times)[:, None]
     rates[from_keyframe, 0] += np.radians(extra_turn_deg) / (times[from_keyframe + 1] - times[from_keyframe])
+    rates = share * rates + np.radians(bias_deg_s)
     samples = np.arange(0.0, times[-1] + 0.1, 1 / RATE_HZ)
     # Each sample carries the rate of the keyframe interval it lies in (the integration is a trapezoid,
     # so the samples at an interval's ends are moved half a sample inside).
@@ -55,6 +58,19 @@ def test_a_map_that_turns_as_its_gyro_is_not_bent_and_one_turned_ten_degrees_mor
     assert sound is not None and sound < 1.0 and not bent(sound)
     assert turned is not None and 9.0 < turned < 11.0 and bent(turned)
     assert MapCheck(_gyro_of(models, keys, 10.0), FPS).misfit_deg(models, keys) == pytest.approx(turned)
+
+
+def test_a_gyro_s_bias_is_taken_out_before_it_judges(mapped):
+    _, keys, _, models = mapped
+    check = MapCheck(_gyro_of(models, keys, extra_turn_deg=10.0, bias_deg_s=0.7), FPS)
+    assert 9.0 < check.misfit_deg(models, keys) < 11.0
+    assert MapCheck(_gyro_of(models, keys, bias_deg_s=0.7), FPS).misfit_deg(models, keys) < 1.0
+
+
+def test_a_gyro_that_does_not_turn_with_the_picture_judges_nothing(mapped):
+    _, keys, _, models = mapped
+    assert MapCheck(_gyro_of(models, keys, share=0.0), FPS).misfit_deg(models, keys) is None
+    assert MapCheck(_gyro_of(models, keys, share=0.5), FPS).misfit_deg(models, keys) is None
 
 
 def test_without_a_gyro_nothing_is_judged(mapped):

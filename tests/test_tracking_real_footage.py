@@ -45,6 +45,8 @@ def test_the_gopro_clip_is_tracked_through_its_table_lens_in_every_frame(karma):
     refined = lens["focal_refined"]
     assert refined["kept"] is False and abs(refined["focal_moved"]) > MAX_UNIT_FOCAL, refined
     assert summary["camera"]["model"] == "OPENCV_FISHEYE" and summary["warnings"] == []
+    # Its gyro does not turn with the picture (the drone yaws under the gimbal): it judges no map.
+    assert summary["map_gyro_misfit_deg"] is None and summary["guided_matching"] is False
     used = Lens.from_json(json.loads(str(camera["lens_json"])))
     table = HERO6_WIDE.lens(854, 480)
     assert used.model == table.model and np.allclose(used.K, table.K) and np.allclose(used.dist, table.dist)

@@ -5,8 +5,11 @@ run of keyframes on a second copy of a repeated street (windows, tiles, parked c
 maps of one video (the lens table's focal length fixed and refined, plain and guided matching)
 then disagree with nothing in the pictures to say which is right: on a synthetic street walk
 the bent map reprojected at 0.6843 px and the sound one at 0.6846. The gyro measures each turn
-between two keyframes apart from the pictures. On eight street takes the sound maps' largest
-misfit was 1.1-2.2° (most pairs 0.5-0.9°), the bent maps' 8-26°.
+between two keyframes apart from the pictures, once its bias (a GoPro's is about 0.5°/s) is
+taken out. A gyro can also not turn with the picture at all (a gimbal's or the camera's own
+stabilisation between them: the real HERO5 clip in ``tests/fixtures``, filmed from a Karma
+drone, left 1.7° between its gyro and its sound map at the median pair and a "bias" of 4.8°/s,
+where the synthetic GoPro's left 0.06-0.09°), and then it judges nothing.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pycolmap
+from scipy.spatial.transform import Rotation
 
 from ..camera_gyro import GyroPath, gyro_covers
 from ..capture.video import TelemetryStream
@@ -22,11 +26,17 @@ from ..rotations import matrix_angle
 from .keyframes import Keyframes
 from .merge import camera_poses
 
-#: Keyframes further apart than this (seconds) are not compared: the gyro's bias (a GoPro's is
-#: about 0.5°/s) would add a degree.
+#: Keyframes further apart than this (seconds) are not compared: what the gyro drifts by over longer
+#: would blur a bent stretch's misfit with the noise of many.
 MAX_GAP_S = 2.0
 #: A map whose turn between two neighbouring keyframes is further than this from the gyro's is bent.
 MAX_MISFIT_DEG = 5.0
+#: A gyro that misses the map's turns by more than this at the median pair, its bias taken out,
+#: does not turn with the picture, and judges nothing.
+MAX_MEDIAN_MISFIT_DEG = 0.5
+#: A bias past this (degrees a second, on any axis) is the picture turning steadily past a gyro
+#: that does not see it (a drone yawing under a gimbal), not a GoPro's bias (about 0.5°/s).
+MAX_BIAS_DEG_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -46,9 +56,10 @@ class MapCheck:
 
 def gyro_misfit_deg(model: pycolmap.Reconstruction, frame_of: dict[str, int], fps: float,
                     gyro: TelemetryStream | None) -> float | None:
-    """The largest angle (degrees) between the map's turn and the gyro's from each registered
-    keyframe to the next (``frame_of``: keyframe image name to video frame); None without a
-    gyro, or where it does not cover the keyframes, or with no two keyframes near enough."""
+    """The largest angle (degrees) between the map's turn and the gyro's, its bias taken out, from
+    each registered keyframe to the next (``frame_of``: keyframe image name to video frame); None
+    without a gyro, where it does not cover the keyframes, with no two keyframes near enough,
+    or where it does not turn with the picture (``MAX_MEDIAN_MISFIT_DEG``, ``MAX_BIAS_DEG_S``)."""
     if gyro is None:
         return None
     poses = camera_poses(model)
@@ -57,12 +68,19 @@ def gyro_misfit_deg(model: pycolmap.Reconstruction, frame_of: dict[str, int], fp
     if len(times) < 2 or not gyro_covers(gyro, times[0], times[-1]):
         return None
     R_wc = np.array([poses[name][0] for name in names])
-    map_turns = np.swapaxes(R_wc[:-1], 1, 2) @ R_wc[1:]
-    gyro_turns = GyroPath(gyro, times[0], times[-1]).between(times[:-1], times[1:])
     near = np.diff(times) <= MAX_GAP_S
     if not near.any():
         return None
-    return float(np.degrees(matrix_angle(map_turns[near], gyro_turns[near]).max()))
+    starts, ends = times[:-1][near], times[1:][near]
+    map_turns = np.swapaxes(R_wc[:-1][near], 1, 2) @ R_wc[1:][near]
+    # Per pair the gyro's turn is about the map's turned on by bias x time: the median of that
+    # over the pairs is the bias, which a bent stretch of a few pairs does not move.
+    unbiased = np.swapaxes(map_turns, 1, 2) @ GyroPath(gyro, times[0], times[-1]).between(starts, ends)
+    bias = np.median(Rotation.from_matrix(unbiased).as_rotvec() / (ends - starts)[:, None], axis=0)
+    misfits = np.degrees(matrix_angle(map_turns, GyroPath(gyro, times[0], times[-1], bias).between(starts, ends)))
+    if np.median(misfits) > MAX_MEDIAN_MISFIT_DEG or np.degrees(np.abs(bias)).max() > MAX_BIAS_DEG_S:
+        return None
+    return float(misfits.max())
 
 
 def bent(misfit_deg: float | None) -> bool:
