@@ -225,14 +225,17 @@ def _mapped(video: str | os.PathLike, size: tuple[int, int], info: VideoInfo, in
     board = BoardScan(info) if intrinsics is None else None
     keys = _keyframes(video, size, info, options.keyframes, work / "first", seconds, report, board)
     choice = choose_lens(video, info, intrinsics, board)
-    models, choice, map_options, images = map_or_rematch(keys, work / "first", choice, info, size, map_options, check,
+    plain = map_options
+    models, choice, map_options, images = map_or_rematch(keys, work / "first", choice, info, size, plain, check,
                                                          seconds, report, token)
     attempt = 1
     if _coverage(models, keys) < MIN_MAP_COVERAGE:
         report(0.0, f"the map holds {100 * _coverage(models, keys):.0f}% of the keyframes: again with keyframes closer together")
         attempt = 2
         keys = _keyframes(video, size, info, denser(options.keyframes), work / "denser", seconds, report, None)
-        models, choice, map_options, images = map_or_rematch(keys, work / "denser", choice, info, size, map_options,
+        # Plain matching first again: denser keyframes share more of the scene, and a room take whose
+        # sparse keyframes only guided matching could map was mapped whole by plain matching here.
+        models, choice, map_options, images = map_or_rematch(keys, work / "denser", choice, info, size, plain,
                                                              check, seconds, report, token)
     if models and not choice.fixed:
         held, bounds = held_to_range(lens_of(next(iter(models[0].cameras.values()))))
