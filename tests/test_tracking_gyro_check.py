@@ -44,8 +44,8 @@ def _gyro_of(models, keys, extra_turn_deg: float = 0.0, from_keyframe: int = 3, 
     rates[from_keyframe, 0] += np.radians(extra_turn_deg) / (times[from_keyframe + 1] - times[from_keyframe])
     rates = share * rates + np.radians(bias_deg_s)
     samples = np.arange(0.0, times[-1] + 0.1, 1 / RATE_HZ)
-    # Each sample carries the rate of the keyframe interval it lies in (the integration is a trapezoid,
-    # so the samples at an interval's ends are moved half a sample inside).
+    # Each sample carries the rate of the keyframe interval it lies in; the trapezoid across each
+    # interval's end blends two rates over one 5 ms step, far inside the test's 1° bound.
     interval = np.clip(np.searchsorted(times, samples, side="right") - 1, 0, len(rates) - 1)
     return TelemetryStream("GYRO", samples, rates[interval], "rad/s", None, None, "camera")
 
