@@ -94,8 +94,8 @@ def test_with_too_few_points_for_pnp_the_gyro_rotation_still_gives_a_position():
     """A bow turns the head more than it moves it and triangulates nothing new: the points thin out."""
     camera, R_cw, t_cw, xyz, xy, _ = _scene(np.random.default_rng(5), 20, 0.0)  # PnP needs 25
     points, known = _followed(xy, xyz)
-    assert _pose(points, known, camera, None, seed=0) is None
-    R, t, inliers = _pose(points, known, camera, R_cw, seed=0)
+    assert _pose(points.xy[known], points.xyz[known], camera, None, seed=0) is None
+    R, t, inliers = _pose(points.xy[known], points.xyz[known], camera, R_cw, seed=0)
     assert np.array_equal(R, R_cw) and inliers.all()
     assert np.linalg.norm(R_cw.T @ (t_cw - t)) < 0.01
 
@@ -103,10 +103,10 @@ def test_with_too_few_points_for_pnp_the_gyro_rotation_still_gives_a_position():
 def test_pnp_is_kept_within_reach_of_the_gyro():
     camera, R_cw, t_cw, xyz, xy, _ = _scene(np.random.default_rng(6), 150, 0.2)
     points, known = _followed(xy, xyz)
-    alone, _, _ = _pose(points, known, camera, None, seed=0)
+    alone, _, _ = _pose(points.xy[known], points.xyz[known], camera, None, seed=0)
     near = Rotation.from_euler("z", GYRO_REACH_DEG / 2, degrees=True).as_matrix() @ R_cw
-    assert np.array_equal(_pose(points, known, camera, near, seed=0)[0], alone)  # PnP's own, within reach
+    assert np.array_equal(_pose(points.xy[known], points.xyz[known], camera, near, seed=0)[0], alone)  # PnP's own, within reach
     far = Rotation.from_euler("z", 2.0, degrees=True).as_matrix() @ R_cw  # a gyro says PnP has drifted 2°
-    R, t, _ = _pose(points, known, camera, far, seed=0)
+    R, t, _ = _pose(points.xy[known], points.xyz[known], camera, far, seed=0)
     assert np.degrees(matrix_angle(R, far)) == pytest.approx(GYRO_REACH_DEG, abs=1e-6)
     assert np.degrees(matrix_angle(R, alone)) == pytest.approx(2.0 - GYRO_REACH_DEG, abs=0.05)

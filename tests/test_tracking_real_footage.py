@@ -47,6 +47,9 @@ def test_the_gopro_clip_is_tracked_through_its_table_lens_in_every_frame(karma):
     assert summary["camera"]["model"] == "OPENCV_FISHEYE" and summary["warnings"] == []
     # Its gyro does not turn with the picture (the drone yaws under the gimbal): it judges no map.
     assert summary["map_gyro_misfit_deg"] is None and summary["guided_matching"] is False
+    # Nor does it read the rolling shutter off the map: the frames are tracked as filmed.
+    assert summary["rolling_shutter"] == {"readout_ms": None, "source": None,
+                                          "reason": "the camera's gyro does not turn with the picture"}
     used = Lens.from_json(json.loads(str(camera["lens_json"])))
     table = HERO6_WIDE.lens(854, 480)
     assert used.model == table.model and np.allclose(used.K, table.K) and np.allclose(used.dist, table.dist)

@@ -25,6 +25,7 @@ with too few points for PnP then still gets a position from the gyro's rotation.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -38,7 +39,7 @@ from ..capture.video import TelemetryStream, iter_frames
 from ..rotations import matrix_angle
 from .gyro_pose import solve_translation
 from .keyframes import corner_spacing, detect_corners, track
-from .register import MAX_ERROR_PX, MIN_INLIERS, KeyView, Registration, solve_pnp
+from .register import MAX_ERROR_PX, MIN_INLIERS, KeyView, Registration, Unroll, solve_pnp
 from .trajectory import LOST, Trajectory, build_trajectory, runs
 
 #: Longest stretch (seconds) followed past a map's end: beyond it the drift of chained
@@ -124,15 +125,17 @@ def _reprojection_px(camera: pycolmap.Camera, R_cw: np.ndarray, t_cw: np.ndarray
     return np.linalg.norm(camera.img_from_cam(cam) - (xy + 0.5), axis=1)
 
 
-def _refill(points: _Points, gray: np.ndarray, camera: pycolmap.Camera, R_cw: np.ndarray, centre: np.ndarray) -> None:
-    """New corners away from the live points, to be triangulated later."""
+def _refill(points: _Points, gray: np.ndarray, camera: pycolmap.Camera, R_cw: np.ndarray, centre: np.ndarray,
+            seen: Callable[[np.ndarray], np.ndarray]) -> None:
+    """New corners away from the live points, to be triangulated later; ``seen`` moves them to
+    where a global shutter would have seen them."""
     mask = np.full(gray.shape, 255, np.uint8)
     radius = corner_spacing(gray)
     for x, y in points.xy.astype(int):
         mask[max(0, y - radius):y + radius + 1, max(0, x - radius):x + radius + 1] = 0
     corners = detect_corners(gray, mask).reshape(-1, 2).astype(np.float64)
     if len(corners):
-        points.add(corners, _world_rays(camera, corners, R_cw), centre)
+        points.add(corners, _world_rays(camera, seen(corners), R_cw), centre)
 
 
 def _followed(prev: np.ndarray, cur: np.ndarray, points: _Points) -> np.ndarray:
@@ -166,13 +169,14 @@ def _within(R_cw: np.ndarray, expected: np.ndarray, reach_deg: float) -> np.ndar
     return Rotation.from_rotvec(turn * reach_deg / angle).as_matrix() @ expected
 
 
-def _pose(points: _Points, known: np.ndarray, camera: pycolmap.Camera, expected: np.ndarray | None,
+def _pose(xy: np.ndarray, xyz: np.ndarray, camera: pycolmap.Camera, expected: np.ndarray | None,
           seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """(R_cw, t_cw, inliers among the known points) of one followed frame by PnP. Where the gyro
+    """(R_cw, t_cw, inliers among the points) of one followed frame seeing the world points
+    ``xyz`` at OpenCV pixels ``xy``, by PnP. Where the gyro
     says what the rotation should be (``expected``), PnP's is kept within GYRO_REACH_DEG of it and
     the position solved for that rotation; where PnP finds too few inliers, the gyro's rotation
     and the position alone (three unknowns need fewer points). None where too few points fit."""
-    found = solve_pnp(points.xy[known] + 0.5, points.xyz[known], camera, MIN_INLIERS)
+    found = solve_pnp(xy + 0.5, xyz, camera, MIN_INLIERS)
     pnp = None if found is None else (found[0].rotation.matrix(), np.asarray(found[0].translation), found[1])
     if expected is None:
         return pnp
@@ -182,25 +186,35 @@ def _pose(points: _Points, known: np.ndarray, camera: pycolmap.Camera, expected:
             return pnp
     tries = [expected] if pnp is None else [_within(pnp[0], expected, GYRO_REACH_DEG), expected]
     for R in tries:
-        moved = solve_translation(points.xy[known] + 0.5, points.xyz[known], camera, R, seed)
+        moved = solve_translation(xy + 0.5, xyz, camera, R, seed)
         if moved is not None:
             return R, *moved
     return pnp  # no position fits near the gyro's rotation: PnP's own pose rather than a lost frame
 
 
 def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segment: int, reg: Registration,
-            lost: np.ndarray, camera: pycolmap.Camera, fps: float, turns: _GyroTurns | None) -> None:
+            lost: np.ndarray, camera: pycolmap.Camera, fps: float, turns: _GyroTurns | None,
+            unroll: Unroll | None) -> None:
     """Pose the ``lost`` frames of ``order`` (video indices from the mapped keyframe ``order[0]``
     outwards) in ``reg``, as ``segment``, until a frame cannot be posed. Frames that are neither
     posed nor lost (left to interpolation: between two strides of a 60 fps take's registration, or
     a short gap) are posed to triangulate from, and left to the interpolation. With ``turns``
-    each frame's rotation stays near the last mapped frame's turned on by the gyro (``_pose``)."""
+    each frame's rotation stays near the last mapped frame's turned on by the gyro (``_pose``).
+    ``unroll`` undoes each frame's rolling shutter in what is solved; KLT follows the image."""
+
+    def seen_at(index: int) -> Callable[[np.ndarray], np.ndarray]:
+        if unroll is None:
+            return lambda xy: xy
+        return lambda xy: unroll(index, xy + 0.5, camera) - 0.5
+
     points = _Points(view.xy - 0.5, view.xyz.copy(), np.zeros((len(view.xy), 3)), np.zeros((len(view.xy), 3)))
     R_cw, t_cw = view.pose.rotation.matrix(), np.asarray(view.pose.translation)
     mapped_R_cw, mapped_s = R_cw, order[0] / fps  # the last frame the map posed: the gyro carries on from it
-    _refill(points, frames[order[0]], camera, R_cw, -R_cw.T @ t_cw)
+    _refill(points, frames[order[0]], camera, R_cw, -R_cw.T @ t_cw, seen_at(order[0]))
     for prev, index in zip(order, order[1:], strict=False):
         points.keep(_followed(frames[prev], frames[index], points))
+        seen = seen_at(index)
+        xy = seen(points.xy)
         known = np.isfinite(points.xyz[:, 0])
         if reg.solved[index]:
             if reg.segment[index] != segment:
@@ -209,7 +223,7 @@ def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segm
             mapped_R_cw, mapped_s = R_cw, index / fps
         else:
             expected = None if turns is None else turns.turned(mapped_R_cw, mapped_s, index / fps)
-            found = _pose(points, known, camera, expected, seed=index)
+            found = _pose(xy[known], points.xyz[known], camera, expected, seed=index)
             if found is None:
                 if lost[index]:
                     return
@@ -221,18 +235,19 @@ def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segm
             outlier = np.zeros(len(points.xy), bool)
             outlier[np.flatnonzero(known)[~inliers]] = True
             points.keep(~outlier)
+            xy = xy[~outlier]
             known = np.isfinite(points.xyz[:, 0])
         centre = -R_cw.T @ t_cw
         unknown = np.flatnonzero(~known)
         if len(unknown):
-            rays = _world_rays(camera, points.xy[unknown], R_cw)
+            rays = _world_rays(camera, xy[unknown], R_cw)
             found_xyz = _triangulate(points.first_ray[unknown], points.first_centre[unknown], rays, centre,
                                      MAX_ERROR_PX / camera.mean_focal_length())
             fits = np.isfinite(found_xyz[:, 0])
-            fits[fits] = _reprojection_px(camera, R_cw, t_cw, found_xyz[fits], points.xy[unknown][fits]) < MAX_ERROR_PX
+            fits[fits] = _reprojection_px(camera, R_cw, t_cw, found_xyz[fits], xy[unknown][fits]) < MAX_ERROR_PX
             points.xyz[unknown[fits]] = found_xyz[fits]
         if len(points.xy) < REFILL_BELOW:
-            _refill(points, frames[index], camera, R_cw, centre)
+            _refill(points, frames[index], camera, R_cw, centre, seen)
 
 
 def _anchor(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory, edge: int, step: int,
@@ -326,12 +341,13 @@ def _gyro_turns(gyro: TelemetryStream | None, reg: Registration, mapped: np.ndar
 
 def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Registration, views: dict[int, KeyView],
                     cameras: list[pycolmap.Camera], segment_of: np.ndarray, fps: float,
-                    gyro: TelemetryStream | None = None, no_gyro: str = NO_GYRO) -> tuple[list[tuple[int, int]], list[dict]]:
+                    gyro: TelemetryStream | None = None, no_gyro: str = NO_GYRO,
+                    unroll: Unroll | None = None) -> tuple[list[tuple[int, int]], list[dict]]:
     """Pose, in ``reg`` (its segments already merged: ``segment_of`` maps each model to its
     segment), the frames of each lost span that the mapped keyframes on either side can be
     followed into; the runs of frames posed so, and per direction followed whether the camera's
     ``gyro`` (camera axes, on the video's clock) turned the frames on, and why not (``no_gyro``:
-    why there is none).
+    why there is none). ``unroll`` undoes each frame's rolling shutter (``register_frames``).
 
     The video is decoded once, and each plan runs as soon as its last frame is in, so only the
     frames of the plans still to run are held (five seconds of frames a direction). Where the
@@ -358,7 +374,7 @@ def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Regist
                 segment = int(segment_of[view.model])
                 turns, note = _gyro_turns(gyro, reg, before_solved, segment, plan, fps, no_gyro)
                 notes.append(note)
-                _follow(frames, order, view, segment, reg, lost, cameras[view.model], fps, turns)
+                _follow(frames, order, view, segment, reg, lost, cameras[view.model], fps, turns, unroll)
             needed = min((min(p.order) for p in plans), default=index + 1)
             frames = {i: frame for i, frame in frames.items() if i >= needed}
         if not plans:

@@ -9,6 +9,7 @@ only one side reaches (the other keyframe was not mapped) still gets a pose from
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -25,6 +26,9 @@ from .keyframes import Keyframes, track
 MIN_INLIERS = 25
 #: RANSAC threshold in pixels at the mapping resolution.
 MAX_ERROR_PX = 3.0
+#: A frame's keypoints (its index, COLMAP pixels, the map's camera) as a global shutter would
+#: have seen them (``rolling_shutter.RollingShutter.unroll``).
+Unroll = Callable[[int, np.ndarray, pycolmap.Camera], np.ndarray]
 
 
 @dataclass
@@ -85,10 +89,12 @@ def _pnp(xy: np.ndarray, xyz: np.ndarray, camera: pycolmap.Camera, model: int) -
 
 
 def _interval(frames: list[np.ndarray], wanted: list[bool], first: KeyView | None, last: KeyView | None,
-              cameras: list[pycolmap.Camera], pool: ThreadPoolExecutor) -> list[tuple[pycolmap.Rigid3d, int, int] | None]:
+              cameras: list[pycolmap.Camera], pool: ThreadPoolExecutor,
+              unroll: Unroll) -> list[tuple[pycolmap.Rigid3d, int, int] | None]:
     """(pose, model, inliers) of each ``wanted`` frame in ``frames``, tracked from the mapped
     keyframe at either end (``first`` is frames[0], ``last`` frames[-1]); None where no side
-    gives a pose, and for frames not wanted."""
+    gives a pose, and for frames not wanted. ``unroll(k, xy, camera)`` undoes frame k's
+    rolling shutter."""
     n = len(frames)
     # The two directions are independent and OpenCV releases the GIL: track them side by side.
     ahead = pool.submit(_follow, frames, first.xy) if first else None
@@ -105,16 +111,18 @@ def _interval(frames: list[np.ndarray], wanted: list[bool], first: KeyView | Non
             continue
         xy = np.concatenate([t[0][t[1]] for _, t in sides])
         xyz = np.concatenate([view.xyz[t[1]] for view, t in sides])
-        jobs.append(pool.submit(_pnp, xy, xyz, cameras[sides[0][0].model], sides[0][0].model))
+        camera = cameras[sides[0][0].model]
+        jobs.append(pool.submit(_pnp, unroll(k, xy, camera), xyz, camera, sides[0][0].model))
     return [None if job is None else job.result() for job in jobs]
 
 
 def register_frames(video: str | os.PathLike, size: tuple[int, int], keyframes: Keyframes,
                     views: dict[int, KeyView], cameras: list[pycolmap.Camera], threads: int = 1,
-                    report: Report | None = None, stride: int = 1) -> Registration:
+                    report: Report | None = None, stride: int = 1, unroll: Unroll | None = None) -> Registration:
     """Poses of every ``stride``-th frame and of the keyframes; ``views`` maps the mapped
     keyframes' video indices to their views. The frames between are left to interpolation:
-    at 60 fps and above a head does not turn measurably in a frame, and PnP is most of the cost."""
+    at 60 fps and above a head does not turn measurably in a frame, and PnP is most of the cost.
+    ``unroll`` undoes each frame's rolling shutter in its keypoints before its pose is solved."""
     n = keyframes.frames
     reg = Registration(np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)), np.full(n, -1), np.zeros(n, bool),
                        np.zeros(n, int))
@@ -129,7 +137,8 @@ def register_frames(video: str | os.PathLike, size: tuple[int, int], keyframes: 
     def solve(frames: list[np.ndarray], first: int, last: int | None) -> None:
         """Register frames first.. (the buffer) from the mapped keyframes at its ends."""
         wanted = [first + k not in views and (first + k) % stride == 0 for k in range(len(frames))]
-        results = _interval(frames, wanted, views.get(first), views.get(last) if last is not None else None, cameras, pool)
+        at = (lambda k, xy, camera: unroll(first + k, xy, camera)) if unroll else (lambda _k, xy, _camera: xy)
+        results = _interval(frames, wanted, views.get(first), views.get(last) if last is not None else None, cameras, pool, at)
         for index, found in enumerate(results, start=first):
             if found is not None:
                 put(index, *found)

@@ -32,7 +32,7 @@ import numpy as np
 import pycolmap
 
 from .. import atomic
-from ..capture.video import VideoInfo, probe_video, read_telemetry
+from ..capture.video import TelemetryStream, VideoInfo, probe_video, read_telemetry
 from ..errors import InputError
 from ..lens import Lens
 from ..progress import Report, silent
@@ -56,6 +56,7 @@ from .merge import agree, camera_poses, merge_overlapping
 from .ply import write_ply
 from .register import KeyView, register_frames
 from .relocalise import Relocalised, relocalise
+from .rolling_shutter import RollingShutter, fit_readout, unrolled_model
 from .trajectory import INTERPOLATED, LOST, SOLVED, Trajectory, build_trajectory
 
 WORK_WIDTH = 640
@@ -88,6 +89,9 @@ class SolveOptions:
     overlap: int = 4
     tracked_points: int = 150  # 3D points followed from each keyframe into its neighbours
     register_fps: float = REGISTER_FPS  # frames a second placed by PnP, the rest interpolated
+    #: The rolling shutter's readout (seconds, top row to bottom), undone with the gyro in the
+    #: map and before PnP; None reads it off the map (``rolling_shutter.fit_readout``).
+    readout_s: float | None = None
 
 
 def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics: dict | None = None,
@@ -135,22 +139,28 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
             raise InputError(video, f"none of its {len(keys.names)} keyframes could be mapped (median "
                              f"{int(np.median(keys.corners))} corners a keyframe): too little texture or motion", _TEXTURE_FIX)
         clock = time.perf_counter()
+        report(0.68, "reading the rolling shutter off the map")
+        frame_of = dict(zip(keys.names, keys.indices.tolist(), strict=True))
+        models, shutter, readout = _unrolled(models, gyro, misfit is not None, size[1], frame_of, info.fps, options.readout_s)
+        seconds["readout"] = time.perf_counter() - clock
+        clock = time.perf_counter()
         report(0.7, "placing the keyframes the map left out")
         held = {image.name for model in models for image in model.images.values() if image.has_pose}
         relocalised = relocalise(database, [n for n in keys.names if n not in held], models[0], options.tracked_points)
         seconds["relocalise"] = time.perf_counter() - clock
     clock = time.perf_counter()
     segment_of = np.array(merge_overlapping(models))
-    views = key_views(models, relocalised, dict(zip(keys.names, keys.indices.tolist(), strict=True)), options.tracked_points)
+    views = key_views(models, relocalised, frame_of, options.tracked_points, shutter, info.fps)
     cameras = [next(iter(m.cameras.values())) for m in models]
     stride = registration_stride(info.fps, options.register_fps)
-    reg = register_frames(video, size, keys, views, cameras, threads, lambda f, m: report(0.7 + 0.28 * f, m), stride)
+    unroll = (lambda index, xy, camera: shutter.unroll(xy, camera, index / info.fps)) if shutter else None
+    reg = register_frames(video, size, keys, views, cameras, threads, lambda f, m: report(0.7 + 0.28 * f, m), stride, unroll)
     seconds["register"] = time.perf_counter() - clock
     reg.segment = np.where(reg.segment >= 0, segment_of[reg.segment], -1)
     clock = time.perf_counter()
     report(0.98, "following the frames past the map's ends")
     extended, followed_by = extend_past_map(video, size, reg, views, cameras, segment_of, info.fps, gyro,
-                                            no_gyro or NO_GYRO)
+                                            no_gyro or NO_GYRO, unroll)
     seconds["extend"] = time.perf_counter() - clock
     if (followed := followed_warning(extended, info.fps)) is not None:
         warnings.append(followed)
@@ -170,7 +180,7 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         "frames": info.frames, "fps": info.fps, "working_size": list(size), "keyframes": len(keys.names),
         "mapped_keyframes": len(views), "relocalised_keyframes": sorted(relocalised), "blank_frames": len(keys.blank),
         "map_attempts": attempt, "guided_matching": map_options.guided_matching,
-        "map_gyro_misfit_deg": _rounded_degrees(misfit), "models": len(models),
+        "map_gyro_misfit_deg": _rounded_degrees(misfit), "rolling_shutter": readout, "models": len(models),
         "models_merged": int(np.sum(segment_of != np.arange(len(models)))),
         "solved_fraction": float(np.mean(traj.status == SOLVED)),
         "interpolated_fraction": float(np.mean(traj.status == INTERPOLATED)), "registered_fraction": registered,
@@ -183,16 +193,42 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
 
 
 def key_views(models: list[pycolmap.Reconstruction], relocalised: dict[str, Relocalised], frame_of: dict[str, int],
-               limit: int) -> dict[int, KeyView]:
+              limit: int, shutter: RollingShutter | None, fps: float) -> dict[int, KeyView]:
     """Each placed keyframe's view by video frame: as the first model holding it holds it, and
     the keyframes no model held as relocalised into the main one, whose coordinates the
-    calibration aligns."""
+    calibration aligns. A map unrolled by ``shutter`` keeps its keypoints where a global shutter
+    would have seen them; the views hold them where the image does, for KLT to follow."""
     views = {frame_of[name]: KeyView(0, placed.pose, placed.xy, placed.xyz) for name, placed in relocalised.items()}
     for number, model in enumerate(models):
         poses = keyframe_poses(model)
+        camera = next(iter(model.cameras.values()))
         for name, (xy, xyz) in keyframe_observations(model, limit).items():
-            views.setdefault(frame_of[name], KeyView(number, poses[name], xy, xyz))
+            in_image = shutter.roll(xy, camera, frame_of[name] / fps) if shutter else xy
+            views.setdefault(frame_of[name], KeyView(number, poses[name], in_image, xyz))
     return views
+
+
+def _unrolled(models: list[pycolmap.Reconstruction], gyro: TelemetryStream | None, gyro_turns_with_picture: bool,
+              height: int, frame_of: dict[str, int], fps: float, given_s: float | None
+              ) -> tuple[list[pycolmap.Reconstruction], RollingShutter | None, dict]:
+    """The maps with the rolling shutter undone, the shutter the frames are unrolled by (None:
+    left as filmed) and what was decided, for the record. A readout given is used wherever
+    there is a gyro; otherwise it is read off the largest map, where the gyro turns with the
+    picture (``gyro_check``: a gimbal's or a stabilised picture's does not)."""
+    if gyro is None or (given_s is None and not gyro_turns_with_picture):
+        why = "no camera gyro in known axes" if gyro is None else "the camera's gyro does not turn with the picture"
+        return models, None, {"readout_ms": None, "source": None, "reason": why}
+    if given_s is not None:
+        shutter = RollingShutter(gyro, given_s, height)
+        return ([unrolled_model(m, shutter, frame_of, fps) for m in models] if given_s else models,
+                shutter if given_s else None, {"readout_ms": round(1000 * given_s, 2), "source": "given"})
+    fit = fit_readout(models[0], gyro, height, frame_of, fps)
+    record = {"readout_ms": round(1000 * fit.readout_s, 2), "source": "map",
+              "map_error_px": {f"{1000 * r:g}": e for r, e in fit.error_px.items()}}
+    if fit.readout_s == 0:
+        return models, None, record
+    shutter = RollingShutter(gyro, fit.readout_s, height)
+    return [fit.model, *(unrolled_model(m, shutter, frame_of, fps) for m in models[1:])], shutter, record
 
 
 def _camera_report(camera: pycolmap.Camera, lens: Lens, choice: LensChoice) -> dict:
