@@ -12,6 +12,7 @@ place is worse than one left out.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -67,8 +68,8 @@ def _matches(features: np.ndarray, map_descriptors: np.ndarray) -> tuple[np.ndar
     return np.array([best[p][1] for p in points], int), points
 
 
-def relocalise(database: Path, missing: list[str], model: pycolmap.Reconstruction,
-               limit: int) -> dict[str, Relocalised]:
+def relocalise(database: Path, missing: list[str], model: pycolmap.Reconstruction, limit: int,
+               unroll: Callable[[str, np.ndarray, pycolmap.Camera], np.ndarray] | None = None) -> dict[str, Relocalised]:
     """The keyframes ``missing`` (in no model), placed in ``model`` where their features find
     at least MIN_INLIERS of its points; up to ``limit`` inliers each are kept for the
     registration, those on the longest tracks first, as ``keyframe_observations`` keeps them
@@ -76,7 +77,9 @@ def relocalise(database: Path, missing: list[str], model: pycolmap.Reconstructio
 
     Keyframes of another model are not taken from it: a model that keeps its own coordinates
     and loses some of its keyframes to the main one would switch between the two from one
-    keyframe to the next, which the trajectory cannot bridge."""
+    keyframe to the next, which the trajectory cannot bridge. ``unroll(name, xy, camera)`` undoes
+    a keyframe's rolling shutter before it is posed (the map's own keypoints were unrolled); the
+    placed keyframes keep their keypoints as the image holds them, for KLT."""
     if not missing or not model.points3D:
         return {}
     camera = next(iter(model.cameras.values()))
@@ -93,7 +96,8 @@ def relocalise(database: Path, missing: list[str], model: pycolmap.Reconstructio
             if len(features) < MIN_INLIERS:
                 continue
             query, points = _matches(features, map_descriptors)
-            found = solve_pnp(keypoints[query], xyz[points], camera, MIN_INLIERS)
+            seen = unroll(name, keypoints[query], camera) if unroll else keypoints[query]
+            found = solve_pnp(seen, xyz[points], camera, MIN_INLIERS)
             if found is None:
                 continue
             pose, inliers = found

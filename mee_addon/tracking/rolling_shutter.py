@@ -62,8 +62,9 @@ class RollingShutter:
 
 
 #: Readouts tried first (seconds; negative: read from the bottom row up, a camera mounted upside
-#: down that turns its picture), then half of READOUT_STEP_S either side of the best, and a
-#: parabola through the three. GoPros read out in 5-30 ms.
+#: down that turns its picture), then half of READOUT_STEP_S either side of the best, and the
+#: vertex of a parabola through the three; the best of all tried is taken. GoPros read out in
+#: 5-30 ms.
 COARSE_READOUTS_S = (-0.02, 0.0, 0.01, 0.02, 0.03, 0.04)
 READOUT_STEP_S = 0.01
 #: A readout is taken only where it lowers the map's reprojection error by this share: a global
@@ -135,8 +136,12 @@ def fit_readout(model: pycolmap.Reconstruction, gyro: TelemetryStream, height: i
     step = READOUT_STEP_S / 2
     sides = error(best - step), error(best + step)
     curvature = sides[0] + sides[1] - 2 * error(best)
-    readout = best + (0.5 * step * (sides[0] - sides[1]) / curvature if curvature > 0 else 0.0)
-    readout = float(np.clip(readout, best - step, best + step))
+    vertex = best + (0.5 * step * (sides[0] - sides[1]) / curvature if curvature > 0 else 0.0)
+    error(float(np.clip(vertex, best - step, best + step)))
+    # The best tried, the parabola's vertex included: on a room map the errors of neighbouring
+    # readouts zigzagged by 2-5 % (adjustments settling in different places), and the vertex
+    # between two bad neighbours of the best was worse than the best itself.
+    readout = min(tried, key=error)
     gain = 1 - error(readout) / error(0.0)
     errors = {round(r, 4): round(e, 4) for r, (e, _) in sorted(tried.items())}
     if gain < MIN_GAIN:

@@ -146,7 +146,9 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         clock = time.perf_counter()
         report(0.7, "placing the keyframes the map left out")
         held = {image.name for model in models for image in model.images.values() if image.has_pose}
-        relocalised = relocalise(database, [n for n in keys.names if n not in held], models[0], options.tracked_points)
+        unroll_key = (lambda name, xy, camera: shutter.unroll(xy, camera, frame_of[name] / info.fps)) if shutter else None
+        relocalised = relocalise(database, [n for n in keys.names if n not in held], models[0], options.tracked_points,
+                                 unroll_key)
         seconds["relocalise"] = time.perf_counter() - clock
     clock = time.perf_counter()
     segment_of = np.array(merge_overlapping(models))
