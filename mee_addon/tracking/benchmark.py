@@ -123,12 +123,15 @@ def street_walk(seconds: float, fps: float = 30.0) -> tuple[np.ndarray, np.ndarr
 
 def street_tracking_speed(repeat: int, threads: int | None = None) -> dict:
     """Frames a second of tracking a walk along the synthetic street, filmed through a GoPro's
-    Wide lens with its rolling shutter, blur, exposure, noise and compression, at 640 px: the
-    footage issue 13 asks to hold at 20 frames a second or more. No accuracy figure: fitted on
+    Wide lens with its rolling shutter, blur, exposure, noise and compression, and the GYRO and
+    device name a GoPro writes (so the lens comes from the table and the readout is read off the
+    map and undone, as on real footage), at 640 px: the footage issue 13 asks to hold at 20
+    frames a second or more. No accuracy figure: fitted on
     the positions of a straight walk, a Sim3 leaves the roll about it free (the street takes'
     accuracy is ``scripts/street_accuracy.py``'s)."""
+    from ..synth import stabilise
     from ..synth.camera_effects import GOPRO
-    from ..synth.lenses import WIDE
+    from ..synth.lenses import GOPRO_MODEL, WIDE
     from ..synth.render import render_video
     from ..synth.street import Street
 
@@ -139,6 +142,8 @@ def street_tracking_speed(repeat: int, threads: int | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         render_video(Street.lay_out(2, p_wc[:, :2]), WIDE, R_wc, p_wc, work / "clip.mp4", fps=30.0, effects=GOPRO)
+        stabilise.write_telemetry(work / "clip.mp4", "hypersmooth-off", R_wc, np.tile(np.eye(3), (len(R_wc), 1, 1)), 30.0,
+                                  p_wc=p_wc, device=GOPRO_MODEL)
         for n in range(max(1, min(repeat, 3))):
             start = time.perf_counter()
             summary = solve_video(work / "clip.mp4", work / f"run{n}", options=SolveOptions(threads=threads))
@@ -148,4 +153,5 @@ def street_tracking_speed(repeat: int, threads: int | None = None) -> dict:
             "median_s": round(wall, 2), "fps": round(len(R_wc) / wall, 1), "runs": len(seconds),
             "registered_fraction": summary["registered_fraction"], "lens_source": summary["camera"]["lens_source"],
             "hfov_deg": round(summary["camera"]["hfov_deg"], 1), "true_hfov_deg": round(WIDE.hfov_deg(), 1),
+            "readout_ms": summary["rolling_shutter"]["readout_ms"], "true_readout_ms": 1000 * GOPRO.readout_s,
             "pass_seconds": summary["pass_seconds"]}
