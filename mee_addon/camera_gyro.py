@@ -36,6 +36,13 @@ COARSE_LAG_STEP_S = 0.005
 LAG_GAIN = 0.8
 
 
+def rates_at(gyro: TelemetryStream, times_s: np.ndarray, bias: np.ndarray | None = None) -> np.ndarray:
+    """The gyro's rates (N, 3: rad/s, its axes) at ``times_s``, linear between its samples, less ``bias``."""
+    times_s = np.asarray(times_s, dtype=np.float64)
+    rates = np.stack([np.interp(times_s, gyro.time_s, gyro.values[:, k]) for k in range(3)], axis=-1)
+    return rates - (0.0 if bias is None else bias)
+
+
 class GyroPath:
     """The camera's orientation over a stretch, integrated once from the gyro (rates less
     ``bias``), relative to the stretch's start: rotations between any two times inside cost a
@@ -44,18 +51,13 @@ class GyroPath:
     def __init__(self, gyro: TelemetryStream, start_s: float, end_s: float, bias: np.ndarray | None = None) -> None:
         inside = (gyro.time_s > start_s) & (gyro.time_s < end_s)
         self.times = np.concatenate([[start_s], gyro.time_s[inside], [end_s]])
-        self.rates = self._rates_at(gyro, self.times, bias)
+        self.rates = rates_at(gyro, self.times, bias)
         self._gyro, self._bias = gyro, bias
         steps = Rotation.from_rotvec(0.5 * (self.rates[1:] + self.rates[:-1]) * np.diff(self.times)[:, None]).as_matrix()
         self.turned = np.empty((len(self.times), 3, 3))
         self.turned[0] = np.eye(3)
         for k, step in enumerate(steps):
             self.turned[k + 1] = self.turned[k] @ step
-
-    @staticmethod
-    def _rates_at(gyro: TelemetryStream, times: np.ndarray, bias: np.ndarray | None) -> np.ndarray:
-        rates = np.stack([np.interp(times, gyro.time_s, gyro.values[:, k]) for k in range(3)], axis=-1)
-        return rates - (0.0 if bias is None else bias)
 
     def at(self, times_s: np.ndarray) -> np.ndarray:
         """Orientations (N, 3, 3) at ``times_s`` (within the stretch) relative to its start: the
@@ -65,7 +67,7 @@ class GyroPath:
             raise ValueError(f"times {times_s.min():.3f}-{times_s.max():.3f} s outside the integrated "
                              f"{self.times[0]:.3f}-{self.times[-1]:.3f} s")
         k = np.clip(np.searchsorted(self.times, times_s, side="right") - 1, 0, len(self.times) - 1)
-        partial = 0.5 * (self.rates[k] + self._rates_at(self._gyro, times_s, self._bias)) * (times_s - self.times[k])[:, None]
+        partial = 0.5 * (self.rates[k] + rates_at(self._gyro, times_s, self._bias)) * (times_s - self.times[k])[:, None]
         return self.turned[k] @ Rotation.from_rotvec(partial).as_matrix()
 
     def between(self, start_s: np.ndarray, end_s: np.ndarray) -> np.ndarray:

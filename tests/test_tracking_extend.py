@@ -41,7 +41,7 @@ def mapped(tmp_path_factory):
     keys = select_keyframes(folder / "walk.mp4", (640, 360), folder / "images", int(SECONDS * FPS), FPS)
     models, _ = build_map(folder / "images", keys.names, MapCamera(LENS), folder, MapOptions(threads=2))
     assert models and models[0].num_reg_images() == len(keys.names)
-    views = key_views(models[:1], {}, dict(zip(keys.names, keys.indices.tolist(), strict=True)), 150, None, FPS)
+    views = key_views(models[:1], {}, dict(zip(keys.names, keys.indices.tolist(), strict=True)), 150, None)
     cameras = [next(iter(models[0].cameras.values()))]
     return folder / "walk.mp4", truth, keys, views, cameras
 

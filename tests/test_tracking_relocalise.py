@@ -25,7 +25,7 @@ def mapped(tmp_path_factory, demo_keyframes):
     names = [*keys.names, MIRRORED]
     models, _ = build_map(work / "images", names, MapCamera(Lens.pinhole_from_fov(640, 360, 90.0)), work,
                           MapOptions(overlap=2, long_pairs=(), threads=1))
-    return work, names, models[0], middle
+    return work, names, models[0], (middle, int(keys.indices[len(keys.names) // 2]))
 
 
 def _centre(pose) -> np.ndarray:
@@ -33,13 +33,13 @@ def _centre(pose) -> np.ndarray:
 
 
 def test_a_keyframe_taken_out_of_the_map_is_put_back_where_it_was(mapped):
-    work, names, mapped_model, middle = mapped
+    work, names, mapped_model, (middle, frame) = mapped
     model = pycolmap.Reconstruction(mapped_model)  # the fixture's own stays whole for the other test
     image = next(i for i in model.images.values() if i.name == middle)
     truth = image.cam_from_world()
     extent = np.ptp([_centre(i.cam_from_world()) for i in model.images.values() if i.has_pose], axis=0).max()
     model.deregister_frame(image.frame_id)
-    placed = relocalise(work / "database.db", [middle], model, limit=150)
+    placed = relocalise(work / "database.db", {middle: frame}, model, limit=150)
     assert middle in placed
     found = placed[middle]
     turn = np.degrees(np.arccos(np.clip((np.trace(found.pose.rotation.matrix().T @ truth.rotation.matrix()) - 1) / 2, -1, 1)))
@@ -52,4 +52,4 @@ def test_a_keyframe_taken_out_of_the_map_is_put_back_where_it_was(mapped):
 def test_a_mirrored_view_of_the_same_room_is_left_out(mapped):
     work, names, model, _ = mapped
     assert MIRRORED not in {i.name for i in model.images.values() if i.has_pose}
-    assert relocalise(work / "database.db", [MIRRORED], model, limit=150) == {}
+    assert relocalise(work / "database.db", {MIRRORED: 0}, model, limit=150) == {}

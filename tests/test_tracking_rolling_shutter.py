@@ -82,10 +82,10 @@ def test_unrolling_puts_each_point_where_a_global_shutter_at_mid_readout_saw_it(
     for _ in range(10):  # each point's row fixes its time, its time the row
         rows = rolled[:, 1]
         rolled = np.array([seen((y / 360 - 0.5) * READOUT_S)[k] for k, y in enumerate(rows)])
-    shutter = RollingShutter(_gyro(rate), READOUT_S, 360)
+    shutter = RollingShutter(_gyro(rate), READOUT_S, 360, FPS)
     assert np.max(np.abs(rolled - global_xy)) > 1.5  # what the readout moves them by
-    assert np.max(np.linalg.norm(shutter.unroll(rolled, camera, 0.0) - global_xy, axis=1)) < 0.02
-    assert np.max(np.linalg.norm(shutter.roll(global_xy, camera, 0.0) - rolled, axis=1)) < 0.02
+    assert np.max(np.linalg.norm(shutter.unroll(rolled, camera, 0) - global_xy, axis=1)) < 0.02
+    assert np.max(np.linalg.norm(shutter.roll(global_xy, camera, 0) - rolled, axis=1)) < 0.02
 
 
 def test_the_readout_is_read_off_the_map_within_a_few_milliseconds(rolling):

@@ -39,7 +39,8 @@ from ..capture.video import TelemetryStream, iter_frames
 from ..rotations import matrix_angle
 from .gyro_pose import solve_translation
 from .keyframes import corner_spacing, detect_corners, track
-from .register import MAX_ERROR_PX, MIN_INLIERS, KeyView, Registration, Unroll, solve_pnp
+from .register import MAX_ERROR_PX, MIN_INLIERS, KeyView, Registration, solve_pnp
+from .rolling_shutter import RollingShutter, unrolled
 from .trajectory import LOST, Trajectory, build_trajectory, runs
 
 #: Longest stretch (seconds) followed past a map's end: beyond it the drift of chained
@@ -194,18 +195,16 @@ def _pose(xy: np.ndarray, xyz: np.ndarray, camera: pycolmap.Camera, expected: np
 
 def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segment: int, reg: Registration,
             lost: np.ndarray, camera: pycolmap.Camera, fps: float, turns: _GyroTurns | None,
-            unroll: Unroll | None) -> None:
+            shutter: RollingShutter | None) -> None:
     """Pose the ``lost`` frames of ``order`` (video indices from the mapped keyframe ``order[0]``
     outwards) in ``reg``, as ``segment``, until a frame cannot be posed. Frames that are neither
     posed nor lost (left to interpolation: between two strides of a 60 fps take's registration, or
     a short gap) are posed to triangulate from, and left to the interpolation. With ``turns``
     each frame's rotation stays near the last mapped frame's turned on by the gyro (``_pose``).
-    ``unroll`` undoes each frame's rolling shutter in what is solved; KLT follows the image."""
+    ``shutter`` is undone in what is solved; KLT follows the image."""
 
-    def seen_at(index: int) -> Callable[[np.ndarray], np.ndarray]:
-        if unroll is None:
-            return lambda xy: xy
-        return lambda xy: unroll(index, xy + 0.5, camera) - 0.5
+    def seen_at(index: int) -> Callable[[np.ndarray], np.ndarray]:  # OpenCV pixels, as ``_Points`` holds them
+        return lambda xy: unrolled(shutter, xy + 0.5, camera, index) - 0.5
 
     points = _Points(view.xy - 0.5, view.xyz.copy(), np.zeros((len(view.xy), 3)), np.zeros((len(view.xy), 3)))
     R_cw, t_cw = view.pose.rotation.matrix(), np.asarray(view.pose.translation)
@@ -342,12 +341,12 @@ def _gyro_turns(gyro: TelemetryStream | None, reg: Registration, mapped: np.ndar
 def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Registration, views: dict[int, KeyView],
                     cameras: list[pycolmap.Camera], segment_of: np.ndarray, fps: float,
                     gyro: TelemetryStream | None = None, no_gyro: str = NO_GYRO,
-                    unroll: Unroll | None = None) -> tuple[list[tuple[int, int]], list[dict]]:
+                    shutter: RollingShutter | None = None) -> tuple[list[tuple[int, int]], list[dict]]:
     """Pose, in ``reg`` (its segments already merged: ``segment_of`` maps each model to its
     segment), the frames of each lost span that the mapped keyframes on either side can be
     followed into; the runs of frames posed so, and per direction followed whether the camera's
     ``gyro`` (camera axes, on the video's clock) turned the frames on, and why not (``no_gyro``:
-    why there is none). ``unroll`` undoes each frame's rolling shutter (``register_frames``).
+    why there is none). ``shutter`` is undone in each frame's keypoints (``register_frames``).
 
     The video is decoded once, and each plan runs as soon as its last frame is in, so only the
     frames of the plans still to run are held (five seconds of frames a direction). Where the
@@ -374,7 +373,7 @@ def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Regist
                 segment = int(segment_of[view.model])
                 turns, note = _gyro_turns(gyro, reg, before_solved, segment, plan, fps, no_gyro)
                 notes.append(note)
-                _follow(frames, order, view, segment, reg, lost, cameras[view.model], fps, turns, unroll)
+                _follow(frames, order, view, segment, reg, lost, cameras[view.model], fps, turns, shutter)
             needed = min((min(p.order) for p in plans), default=index + 1)
             frames = {i: frame for i, frame in frames.items() if i >= needed}
         if not plans:

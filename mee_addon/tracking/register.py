@@ -9,7 +9,6 @@ only one side reaches (the other keyframe was not mapped) still gets a pose from
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -21,14 +20,12 @@ from ..capture.video import iter_frames
 from ..progress import Report
 from .colmap_map import SEED
 from .keyframes import Keyframes, track
+from .rolling_shutter import RollingShutter, unrolled
 
 #: Fewer PnP inliers than this and the pose is left to interpolation.
 MIN_INLIERS = 25
 #: RANSAC threshold in pixels at the mapping resolution.
 MAX_ERROR_PX = 3.0
-#: A frame's keypoints (its index, COLMAP pixels, the map's camera) as a global shutter would
-#: have seen them (``rolling_shutter.RollingShutter.unroll``).
-Unroll = Callable[[int, np.ndarray, pycolmap.Camera], np.ndarray]
 
 
 @dataclass
@@ -89,12 +86,12 @@ def _pnp(xy: np.ndarray, xyz: np.ndarray, camera: pycolmap.Camera, model: int) -
 
 
 def _interval(frames: list[np.ndarray], wanted: list[bool], first: KeyView | None, last: KeyView | None,
-              cameras: list[pycolmap.Camera], pool: ThreadPoolExecutor,
-              unroll: Unroll) -> list[tuple[pycolmap.Rigid3d, int, int] | None]:
-    """(pose, model, inliers) of each ``wanted`` frame in ``frames``, tracked from the mapped
-    keyframe at either end (``first`` is frames[0], ``last`` frames[-1]); None where no side
-    gives a pose, and for frames not wanted. ``unroll(k, xy, camera)`` undoes frame k's
-    rolling shutter."""
+              cameras: list[pycolmap.Camera], pool: ThreadPoolExecutor, shutter: RollingShutter | None,
+              start: int) -> list[tuple[pycolmap.Rigid3d, int, int] | None]:
+    """(pose, model, inliers) of each ``wanted`` frame in ``frames`` (video frames ``start``
+    on), tracked from the mapped keyframe at either end (``first`` is frames[0], ``last``
+    frames[-1]); None where no side gives a pose, and for frames not wanted. ``shutter`` is
+    undone in each frame's keypoints before it is posed."""
     n = len(frames)
     # The two directions are independent and OpenCV releases the GIL: track them side by side.
     ahead = pool.submit(_follow, frames, first.xy) if first else None
@@ -112,17 +109,17 @@ def _interval(frames: list[np.ndarray], wanted: list[bool], first: KeyView | Non
         xy = np.concatenate([t[0][t[1]] for _, t in sides])
         xyz = np.concatenate([view.xyz[t[1]] for view, t in sides])
         camera = cameras[sides[0][0].model]
-        jobs.append(pool.submit(_pnp, unroll(k, xy, camera), xyz, camera, sides[0][0].model))
+        jobs.append(pool.submit(_pnp, unrolled(shutter, xy, camera, start + k), xyz, camera, sides[0][0].model))
     return [None if job is None else job.result() for job in jobs]
 
 
 def register_frames(video: str | os.PathLike, size: tuple[int, int], keyframes: Keyframes,
                     views: dict[int, KeyView], cameras: list[pycolmap.Camera], threads: int = 1,
-                    report: Report | None = None, stride: int = 1, unroll: Unroll | None = None) -> Registration:
+                    report: Report | None = None, stride: int = 1, shutter: RollingShutter | None = None) -> Registration:
     """Poses of every ``stride``-th frame and of the keyframes; ``views`` maps the mapped
     keyframes' video indices to their views. The frames between are left to interpolation:
     at 60 fps and above a head does not turn measurably in a frame, and PnP is most of the cost.
-    ``unroll`` undoes each frame's rolling shutter in its keypoints before its pose is solved."""
+    ``shutter`` is undone in each frame's keypoints before its pose is solved."""
     n = keyframes.frames
     reg = Registration(np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)), np.full(n, -1), np.zeros(n, bool),
                        np.zeros(n, int))
@@ -137,8 +134,8 @@ def register_frames(video: str | os.PathLike, size: tuple[int, int], keyframes: 
     def solve(frames: list[np.ndarray], first: int, last: int | None) -> None:
         """Register frames first.. (the buffer) from the mapped keyframes at its ends."""
         wanted = [first + k not in views and (first + k) % stride == 0 for k in range(len(frames))]
-        at = (lambda k, xy, camera: unroll(first + k, xy, camera)) if unroll else (lambda _k, xy, _camera: xy)
-        results = _interval(frames, wanted, views.get(first), views.get(last) if last is not None else None, cameras, pool, at)
+        results = _interval(frames, wanted, views.get(first), views.get(last) if last is not None else None, cameras, pool,
+                            shutter, first)
         for index, found in enumerate(results, start=first):
             if found is not None:
                 put(index, *found)

@@ -12,7 +12,6 @@ place is worse than one left out.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +20,7 @@ import numpy as np
 import pycolmap
 
 from .register import solve_pnp
+from .rolling_shutter import RollingShutter, unrolled
 
 #: Lowe's ratio: a feature's nearest map point must be this much nearer than the next one.
 RATIO = 0.8
@@ -68,18 +68,18 @@ def _matches(features: np.ndarray, map_descriptors: np.ndarray) -> tuple[np.ndar
     return np.array([best[p][1] for p in points], int), points
 
 
-def relocalise(database: Path, missing: list[str], model: pycolmap.Reconstruction, limit: int,
-               unroll: Callable[[str, np.ndarray, pycolmap.Camera], np.ndarray] | None = None) -> dict[str, Relocalised]:
-    """The keyframes ``missing`` (in no model), placed in ``model`` where their features find
+def relocalise(database: Path, missing: dict[str, int], model: pycolmap.Reconstruction, limit: int,
+               shutter: RollingShutter | None = None) -> dict[str, Relocalised]:
+    """The keyframes ``missing`` (in no model; name to video frame), placed in ``model`` where their features find
     at least MIN_INLIERS of its points; up to ``limit`` inliers each are kept for the
     registration, those on the longest tracks first, as ``keyframe_observations`` keeps them
     for mapped keyframes.
 
     Keyframes of another model are not taken from it: a model that keeps its own coordinates
     and loses some of its keyframes to the main one would switch between the two from one
-    keyframe to the next, which the trajectory cannot bridge. ``unroll(name, xy, camera)`` undoes
-    a keyframe's rolling shutter before it is posed (the map's own keypoints were unrolled); the
-    placed keyframes keep their keypoints as the image holds them, for KLT."""
+    keyframe to the next, which the trajectory cannot bridge. ``shutter`` is undone in a
+    keyframe's keypoints before it is posed (as it was in the map's own); the placed keyframes
+    keep their keypoints as the image holds them, for KLT."""
     if not missing or not model.points3D:
         return {}
     camera = next(iter(model.cameras.values()))
@@ -87,7 +87,7 @@ def relocalise(database: Path, missing: list[str], model: pycolmap.Reconstructio
     try:
         xyz, map_descriptors, lengths = _map_points(db, model)
         placed = {}
-        for name in missing:
+        for name, frame in missing.items():
             image = db.read_image_with_name(name)
             if image is None:
                 continue
@@ -96,8 +96,7 @@ def relocalise(database: Path, missing: list[str], model: pycolmap.Reconstructio
             if len(features) < MIN_INLIERS:
                 continue
             query, points = _matches(features, map_descriptors)
-            seen = unroll(name, keypoints[query], camera) if unroll else keypoints[query]
-            found = solve_pnp(seen, xyz[points], camera, MIN_INLIERS)
+            found = solve_pnp(unrolled(shutter, keypoints[query], camera, frame), xyz[points], camera, MIN_INLIERS)
             if found is None:
                 continue
             pose, inliers = found

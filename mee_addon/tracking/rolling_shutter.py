@@ -24,41 +24,44 @@ import numpy as np
 import pycolmap
 from scipy.spatial.transform import Rotation
 
+from ..camera_gyro import rates_at
 from ..capture.video import TelemetryStream
 
 
 @dataclass(frozen=True)
 class RollingShutter:
     """A readout of ``readout_s`` from the top row to the bottom of an image ``height`` pixels
-    high (at the resolution the keypoints are in), and the camera's gyro in its OpenCV axes
-    on the video's clock."""
+    high (at the resolution the keypoints are in), the camera's gyro in its OpenCV axes on the
+    video's clock, and the video's frame rate, which puts a frame's middle row at index / fps."""
 
     gyro: TelemetryStream
     readout_s: float
     height: int
+    fps: float
 
-    def rate_at(self, time_s: float) -> np.ndarray:
-        """The camera's rate of turn (rad/s, camera axes) at ``time_s``."""
-        return np.array([np.interp(time_s, self.gyro.time_s, self.gyro.values[:, k]) for k in range(3)])
+    def unroll(self, xy: np.ndarray, camera: pycolmap.Camera, frame: int) -> np.ndarray:
+        """``xy`` (COLMAP pixels, the lens's distortion in them) of video frame ``frame`` as the
+        camera posed at its middle row's time would see them."""
+        return self._turned(xy, camera, frame, 1.0)
 
-    def unroll(self, xy: np.ndarray, camera: pycolmap.Camera, time_s: float) -> np.ndarray:
-        """``xy`` (COLMAP pixels, the lens's distortion in them) of a frame filmed at ``time_s``
-        (its middle row's time), as the camera posed at that time would see them."""
-        return self._turned(xy, camera, time_s, 1.0)
-
-    def roll(self, xy: np.ndarray, camera: pycolmap.Camera, time_s: float) -> np.ndarray:
+    def roll(self, xy: np.ndarray, camera: pycolmap.Camera, frame: int) -> np.ndarray:
         """``unroll`` undone: where the image holds points a global shutter saw at ``xy`` (to a
         hundredth of a pixel: the row each is turned by is read from the unrolled position)."""
-        return self._turned(xy, camera, time_s, -1.0)
+        return self._turned(xy, camera, frame, -1.0)
 
-    def _turned(self, xy: np.ndarray, camera: pycolmap.Camera, time_s: float, sign: float) -> np.ndarray:
+    def _turned(self, xy: np.ndarray, camera: pycolmap.Camera, frame: int, sign: float) -> np.ndarray:
         xy = np.asarray(xy, dtype=np.float64)
         if self.readout_s == 0 or len(xy) == 0:
             return xy
         offset_s = sign * (xy[:, 1] / self.height - 0.5) * self.readout_s
-        turns = Rotation.from_rotvec(offset_s[:, None] * self.rate_at(time_s)).as_matrix()
+        turns = Rotation.from_rotvec(offset_s[:, None] * rates_at(self.gyro, [frame / self.fps])).as_matrix()
         rays = np.concatenate([camera.cam_from_img(xy), np.ones((len(xy), 1))], axis=1)
         return camera.img_from_cam(np.einsum("nij,nj->ni", turns, rays))
+
+
+def unrolled(shutter: RollingShutter | None, xy: np.ndarray, camera: pycolmap.Camera, frame: int) -> np.ndarray:
+    """``shutter.unroll``; ``xy`` as it is where no rolling shutter is undone (None)."""
+    return xy if shutter is None else shutter.unroll(xy, camera, frame)
 
 
 #: Readouts tried first (seconds; negative: read from the bottom row up, a camera mounted upside
@@ -75,15 +78,15 @@ MIN_GAIN = 0.005
 MAX_POINT_ERROR_PX = 4.0
 
 
-def unrolled_model(model: pycolmap.Reconstruction, shutter: RollingShutter, frame_of: dict[str, int],
-                   fps: float) -> pycolmap.Reconstruction:
+def unrolled_model(model: pycolmap.Reconstruction, shutter: RollingShutter,
+                   frame_of: dict[str, int]) -> pycolmap.Reconstruction:
     """A copy of ``model`` with every keyframe's keypoints unrolled and the map bundle-adjusted
     again, the lens held as it is (``frame_of``: keyframe image name to video frame)."""
-    return _adjusted(model, shutter, frame_of, fps)[0]
+    return _adjusted(model, shutter, frame_of)[0]
 
 
-def _adjusted(model: pycolmap.Reconstruction, shutter: RollingShutter, frame_of: dict[str, int],
-              fps: float) -> tuple[pycolmap.Reconstruction, float]:
+def _adjusted(model: pycolmap.Reconstruction, shutter: RollingShutter,
+              frame_of: dict[str, int]) -> tuple[pycolmap.Reconstruction, float]:
     """``unrolled_model``, and how well it reprojects: the mean over its points of each one's
     error (pixels), held to MAX_POINT_ERROR_PX so that one point gone astray does not decide."""
     unrolled = copy.deepcopy(model)
@@ -91,7 +94,7 @@ def _adjusted(model: pycolmap.Reconstruction, shutter: RollingShutter, frame_of:
         if not image.has_pose or image.num_points2D() == 0:
             continue
         points = image.points2D  # the image's own keypoints, changed in place
-        moved = shutter.unroll(np.array([p.xy for p in points]), image.camera, frame_of[image.name] / fps)
+        moved = shutter.unroll(np.array([p.xy for p in points]), image.camera, frame_of[image.name])
         for point, xy in zip(points, moved, strict=True):
             point.xy = xy
     options = pycolmap.BundleAdjustmentOptions()
@@ -120,16 +123,16 @@ class ReadoutFit:
     error_px: dict[float, float]
 
 
-def fit_readout(model: pycolmap.Reconstruction, gyro: TelemetryStream, height: int, frame_of: dict[str, int],
-                fps: float) -> ReadoutFit:
+def fit_readout(model: pycolmap.Reconstruction, gyro: TelemetryStream, height: int, fps: float,
+                frame_of: dict[str, int]) -> ReadoutFit:
     """The camera's readout read off ``model`` (see the module's docstring); ``height`` is the
-    keypoints' image height."""
+    keypoints' image height, ``fps`` the video's frame rate."""
     tried: dict[float, tuple[float, pycolmap.Reconstruction]] = {}
 
     def error(readout: float) -> float:
         if readout not in tried:
-            unrolled, score = _adjusted(model, RollingShutter(gyro, readout, height), frame_of, fps)
-            tried[readout] = score, unrolled
+            adjusted, score = _adjusted(model, RollingShutter(gyro, readout, height, fps), frame_of)
+            tried[readout] = score, adjusted
         return tried[readout][0]
 
     best = min(COARSE_READOUTS_S, key=error)

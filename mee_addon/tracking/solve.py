@@ -141,28 +141,26 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         clock = time.perf_counter()
         report(0.68, "reading the rolling shutter off the map")
         frame_of = dict(zip(keys.names, keys.indices.tolist(), strict=True))
-        models, shutter, readout = _unrolled(models, gyro, misfit is not None, size[1], frame_of, info.fps, options.readout_s)
+        models, shutter, readout = _unrolled(models, gyro, misfit is not None, size[1], info.fps, frame_of, options.readout_s)
         seconds["readout"] = time.perf_counter() - clock
         clock = time.perf_counter()
         report(0.7, "placing the keyframes the map left out")
         held = {image.name for model in models for image in model.images.values() if image.has_pose}
-        unroll_key = (lambda name, xy, camera: shutter.unroll(xy, camera, frame_of[name] / info.fps)) if shutter else None
-        relocalised = relocalise(database, [n for n in keys.names if n not in held], models[0], options.tracked_points,
-                                 unroll_key)
+        missing = {name: frame for name, frame in frame_of.items() if name not in held}
+        relocalised = relocalise(database, missing, models[0], options.tracked_points, shutter)
         seconds["relocalise"] = time.perf_counter() - clock
     clock = time.perf_counter()
     segment_of = np.array(merge_overlapping(models))
-    views = key_views(models, relocalised, frame_of, options.tracked_points, shutter, info.fps)
+    views = key_views(models, relocalised, frame_of, options.tracked_points, shutter)
     cameras = [next(iter(m.cameras.values())) for m in models]
     stride = registration_stride(info.fps, options.register_fps)
-    unroll = (lambda index, xy, camera: shutter.unroll(xy, camera, index / info.fps)) if shutter else None
-    reg = register_frames(video, size, keys, views, cameras, threads, lambda f, m: report(0.7 + 0.28 * f, m), stride, unroll)
+    reg = register_frames(video, size, keys, views, cameras, threads, lambda f, m: report(0.7 + 0.28 * f, m), stride, shutter)
     seconds["register"] = time.perf_counter() - clock
     reg.segment = np.where(reg.segment >= 0, segment_of[reg.segment], -1)
     clock = time.perf_counter()
     report(0.98, "following the frames past the map's ends")
     extended, followed_by = extend_past_map(video, size, reg, views, cameras, segment_of, info.fps, gyro,
-                                            no_gyro or NO_GYRO, unroll)
+                                            no_gyro or NO_GYRO, shutter)
     seconds["extend"] = time.perf_counter() - clock
     if (followed := followed_warning(extended, info.fps)) is not None:
         warnings.append(followed)
@@ -195,7 +193,7 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
 
 
 def key_views(models: list[pycolmap.Reconstruction], relocalised: dict[str, Relocalised], frame_of: dict[str, int],
-              limit: int, shutter: RollingShutter | None, fps: float) -> dict[int, KeyView]:
+              limit: int, shutter: RollingShutter | None) -> dict[int, KeyView]:
     """Each placed keyframe's view by video frame: as the first model holding it holds it, and
     the keyframes no model held as relocalised into the main one, whose coordinates the
     calibration aligns. A map unrolled by ``shutter`` keeps its keypoints where a global shutter
@@ -205,13 +203,13 @@ def key_views(models: list[pycolmap.Reconstruction], relocalised: dict[str, Relo
         poses = keyframe_poses(model)
         camera = next(iter(model.cameras.values()))
         for name, (xy, xyz) in keyframe_observations(model, limit).items():
-            in_image = shutter.roll(xy, camera, frame_of[name] / fps) if shutter else xy
+            in_image = shutter.roll(xy, camera, frame_of[name]) if shutter else xy
             views.setdefault(frame_of[name], KeyView(number, poses[name], in_image, xyz))
     return views
 
 
 def _unrolled(models: list[pycolmap.Reconstruction], gyro: TelemetryStream | None, gyro_turns_with_picture: bool,
-              height: int, frame_of: dict[str, int], fps: float, given_s: float | None
+              height: int, fps: float, frame_of: dict[str, int], given_s: float | None
               ) -> tuple[list[pycolmap.Reconstruction], RollingShutter | None, dict]:
     """The maps with the rolling shutter undone, the shutter the frames are unrolled by (None:
     left as filmed) and what was decided, for the record. A readout given is used wherever
@@ -221,16 +219,18 @@ def _unrolled(models: list[pycolmap.Reconstruction], gyro: TelemetryStream | Non
         why = "no camera gyro in known axes" if gyro is None else "the camera's gyro does not turn with the picture"
         return models, None, {"readout_ms": None, "source": None, "reason": why}
     if given_s is not None:
-        shutter = RollingShutter(gyro, given_s, height)
-        return ([unrolled_model(m, shutter, frame_of, fps) for m in models] if given_s else models,
-                shutter if given_s else None, {"readout_ms": round(1000 * given_s, 2), "source": "given"})
-    fit = fit_readout(models[0], gyro, height, frame_of, fps)
+        record = {"readout_ms": round(1000 * given_s, 2), "source": "given"}
+        if given_s == 0:
+            return models, None, record
+        shutter = RollingShutter(gyro, given_s, height, fps)
+        return [unrolled_model(m, shutter, frame_of) for m in models], shutter, record
+    fit = fit_readout(models[0], gyro, height, fps, frame_of)
     record = {"readout_ms": round(1000 * fit.readout_s, 2), "source": "map",
               "map_error_px": {f"{1000 * r:g}": e for r, e in fit.error_px.items()}}
     if fit.readout_s == 0:
         return models, None, record
-    shutter = RollingShutter(gyro, fit.readout_s, height)
-    return [fit.model, *(unrolled_model(m, shutter, frame_of, fps) for m in models[1:])], shutter, record
+    shutter = RollingShutter(gyro, fit.readout_s, height, fps)
+    return [fit.model, *(unrolled_model(m, shutter, frame_of) for m in models[1:])], shutter, record
 
 
 def _camera_report(camera: pycolmap.Camera, lens: Lens, choice: LensChoice) -> dict:
