@@ -144,6 +144,7 @@ def _train(args: argparse.Namespace) -> dict:
                               **{k: v for k, v in (("dropout", args.dropout), ("weight_decay", args.weight_decay),
                                                    ("velocity_weight", args.velocity_weight),
                                                    ("input_dropout", args.input_dropout),
+                                                   ("pose_jitter", args.pose_jitter),
                                                    ("protocol_sessions", args.protocol_sessions),
                                                    ("width", args.width)) if v is not None})
 
@@ -317,6 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "the first recipe's 0)")
     p.add_argument("--input-dropout", type=_share, default=None, help="share of input values hidden while training, "
                    "each frame's each feature on its own (default 0)")
+    p.add_argument("--pose-jitter", type=_share, default=None, help="share of windows whose upper body is turned a little "
+                   "from the recorded pose, a style of its own (default 0)")
     p.add_argument("--weight-decay", type=float, default=None, help="AdamW's weight decay (default 0.05; the first recipe's 1e-4)")
     p.add_argument("--velocity-weight", type=float, default=None, help="the joint-velocity loss's weight (default 2; the first "
                    "recipe's 0.5)")

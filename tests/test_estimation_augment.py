@@ -7,7 +7,7 @@ import torch
 
 from mee_addon.estimation.mirror import MIRROR, reflect_rotations
 from mee_addon.estimation.train import SensorNoise, _dropouts, _tracking_errors, recipe_with, watch_errors
-from mee_addon.estimation.windows import MARGIN, SEGMENTS, MotionAugment, WindowSource, body_scales
+from mee_addon.estimation.windows import MARGIN, POSE_JITTER_DEG, SEGMENTS, MotionAugment, WindowSource, body_scales
 from mee_addon.skeleton import SMPL_JOINTS
 
 AS_RECORDED = MotionAugment(0.0, 0.0, (1.5, 1.5), (1.0, 1.0))
@@ -83,6 +83,30 @@ def test_a_taller_performer_is_the_recorded_one_scaled_feet_on_the_floor(source)
     legs = varied["offsets"][:, 4:8:3].norm(dim=-1).sum(-1) / recorded["offsets"][:, 4:8:3].norm(dim=-1).sum(-1)
     lowest = varied["pos"][:, :, feet, 2].amin(dim=(1, 2))
     assert torch.allclose(lowest, recorded["pos"][:, :, feet, 2].amin(dim=(1, 2)) * legs, atol=0.03)
+
+
+def test_a_jittered_pose_turns_the_upper_body_and_leaves_the_legs_and_feet_as_recorded(source):
+    """The new pose must reach the watches (the wrists move, their accelerations change) and stay
+    within each joint's stated turn, while the feet stay where the clip planted them."""
+    recorded = source.gather(_starts(source))
+    jittered = source.augmented(_starts(source), torch.Generator().manual_seed(3),
+                                MotionAugment(0.0, 0.0, (1.5, 1.5), (1.0, 1.0), pose_jitter=1.0))
+    legs = [SMPL_JOINTS.index(n) for n in ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee",
+                                           "left_ankle", "right_ankle", "left_foot", "right_foot")]
+    assert torch.allclose(jittered["pos"][:, :, legs], recorded["pos"][:, :, legs], atol=1e-5)
+    assert torch.equal(jittered["contacts"], recorded["contacts"])
+    wrists = [SMPL_JOINTS.index("left_wrist"), SMPL_JOINTS.index("right_wrist")]
+    moved = (jittered["pos"][:, :, wrists] - recorded["pos"][:, :, wrists]).norm(dim=-1)
+    assert moved.mean() > 0.05 and moved.max() < 0.8  # metres: a different arm pose, not a different body
+    assert (jittered["acc"] - recorded["acc"]).norm(dim=-1).mean() > 0.05  # m/s^2, derived anew
+    for name, limit in POSE_JITTER_DEG.items():
+        j = SMPL_JOINTS.index(name)
+        relative = recorded["local"][:, :, j].transpose(-1, -2) @ jittered["local"][:, :, j]
+        angle = torch.rad2deg(torch.arccos(((relative.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1, 1)))
+        assert angle.max() <= limit + 0.1 and angle.max() > 0.3 * limit, name
+    none = source.augmented(_starts(source), torch.Generator().manual_seed(3),
+                            MotionAugment(0.0, 0.0, (1.5, 1.5), (1.0, 1.0), pose_jitter=0.0))
+    assert torch.allclose(none["local"], recorded["local"], atol=1e-5)
 
 
 def test_bodies_vary_bone_by_bone_within_the_stated_range():

@@ -396,7 +396,7 @@ def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Rec
                        velocity_weight: float = Recipe.velocity_weight, unseen_styles: tuple[str, ...] | None = None,
                        protocol_sessions: int = Recipe.protocol_sessions, input_dropout: float = 0.0,
                        width: int = ModelConfig.width, integrated: bool = False,
-                       slam_head: bool = False) -> dict:
+                       slam_head: bool = False, pose_jitter: float = 0.0) -> dict:
     """What ``python -m mee_addon train`` runs: the cached data, the split (dataset 1's
     ``unseen_styles`` held out, the fixed three by default), the recipe with the named
     augmentations (all of them by default)."""
@@ -411,6 +411,8 @@ def train_from_archive(out: str, minutes: float, seed: int = 0, steps: int = Rec
                          weight_decay=weight_decay, velocity_weight=velocity_weight, protocol_sessions=protocol_sessions)
     if slam_head:
         recipe = replace(recipe, sensors=recipe.sensors.slam_head())
+    if pose_jitter > 0:
+        recipe = replace(recipe, motion=replace(recipe.motion, pose_jitter=pose_jitter))
     return train(train_set, val_sets, out, cfg, recipe, minutes, log=lambda m: print(m, flush=True))
 
 

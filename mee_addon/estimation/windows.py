@@ -3,7 +3,8 @@
 One performer in two datasets is all the training data has, so a user's own body, handedness
 and pace are what F_est has never seen. ``WindowSource.augmented`` makes each window another
 performer: a left/right mirror image, bones each longer or shorter (stature 1.45-2.0 m), the
-motion played 0.8-1.25x as fast. Each of these changes the wrists' paths, so the window is put
+motion played 0.8-1.25x as fast, and (``pose_jitter``) the upper body held a little otherwise,
+a style of its own. Each of these changes the wrists' paths, so the window is put
 through forward kinematics again and its wrist accelerations are derived anew exactly as the
 dataset's are (supplement equation 3, then the 7-frame average), over a margin of frames on
 either side so the window's first and last frames have their full filter.
@@ -43,6 +44,17 @@ LEG_JOINTS = [SMPL_JOINTS.index(n) for n in ("left_knee", "left_ankle")]  # the 
 TWIST_SAMPLE_STRIDE = 20
 #: The clips' performer's stature, metres: body scale 1 (the archive's notes).
 ARCHIVE_STATURE_M = 1.50
+#: How far ``pose_jitter`` turns each upper-body joint from its recorded rotation (degrees, at
+#: most, at each end of a window; it turns steadily between the two). A style the archive never
+#: recorded holds the arms and the back otherwise, and the watches, read by forward kinematics
+#: again, report the new pose, so the model must read it off the sensors rather than recall it.
+#: The legs and hips are left as recorded, so the feet stay planted where the clip planted them.
+POSE_JITTER_DEG = {
+    "spine1": 5.0, "spine2": 5.0, "spine3": 5.0, "neck": 6.0, "head": 6.0, "left_collar": 5.0, "right_collar": 5.0,
+    "left_shoulder": 25.0, "right_shoulder": 25.0, "left_elbow": 20.0, "right_elbow": 20.0,
+    "left_wrist": 15.0, "right_wrist": 15.0,
+}
+POSE_JITTER_JOINTS = [SMPL_JOINTS.index(name) for name in POSE_JITTER_DEG]
 
 
 @dataclass(frozen=True)
@@ -53,6 +65,7 @@ class MotionAugment:
     bone_scale: float = 0.15  # each segment 1 +- this
     stature_m: tuple[float, float] = (1.45, 2.0)
     speed: tuple[float, float] = (0.8, 1.25)  # log-uniform
+    pose_jitter: float = 0.0  # share of windows whose upper body is turned (POSE_JITTER_DEG)
 
     @classmethod
     def none(cls, scale: tuple[float, float] = (0.85, 1.25)) -> MotionAugment:
@@ -116,6 +129,8 @@ class WindowSource:
         root = root * scales[:, LEG_JOINTS].mean(dim=1)[:, None]
         mirrored = torch.rand(b, generator=gen) < aug.mirror_probability
         root, local, offsets, contacts = _mirror(mirrored, root, rt.quat_to_matrix(quats), offsets, contacts, self.twists)
+        if aug.pose_jitter > 0:  # drawing nothing otherwise keeps earlier recipes' random streams
+            local = jittered_pose(local, torch.rand(b, generator=gen) < aug.pose_jitter, gen)
         pos, glob = forward_kinematics(SMPL_PARENTS, offsets[:, None], root, local)
         acc = _wrist_acceleration(pos[:, :, WRIST_JOINTS])
         keep = slice(MARGIN, MARGIN + w)
@@ -131,6 +146,24 @@ def body_scales(b: int, gen: torch.Generator, aug: MotionAugment) -> torch.Tenso
     low, high = (s / ARCHIVE_STATURE_M for s in aug.stature_m)
     stature = low + torch.rand(b, 1, generator=gen) * (high - low)
     return (per_joint * stature)[..., None]
+
+
+def jittered_pose(local: torch.Tensor, which: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
+    """Local rotations (B, T, 24, 3, 3) with the chosen windows' upper-body joints turned, each
+    about an axis of its own by up to its POSE_JITTER_DEG, the turn moving steadily from one
+    drawn at the window's start to one drawn at its end (so the new pose also moves otherwise)."""
+    b, t = local.shape[:2]
+    limit = torch.deg2rad(torch.tensor(list(POSE_JITTER_DEG.values())))
+
+    def drawn() -> torch.Tensor:
+        axis = torch.nn.functional.normalize(torch.randn(b, len(limit), 3, generator=gen), dim=-1)
+        return axis * (torch.rand(b, len(limit), 1, generator=gen) * limit[:, None])
+
+    ramp = torch.linspace(0.0, 1.0, t)[None, :, None, None]
+    rotvec = (drawn()[:, None] * (1 - ramp) + drawn()[:, None] * ramp) * which[:, None, None, None]
+    turned = local.clone()
+    turned[:, :, POSE_JITTER_JOINTS] = local[:, :, POSE_JITTER_JOINTS] @ rt.axis_angle_to_matrix(rotvec)
+    return turned
 
 
 def _mirror(which: torch.Tensor, root: torch.Tensor, local: torch.Tensor, offsets: torch.Tensor,
