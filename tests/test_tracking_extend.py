@@ -11,7 +11,10 @@ truth after the Sim(3) fitted on the frames the map holds.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+import pycolmap
 import pytest
 from scipy.spatial.transform import Rotation, Slerp
 
@@ -20,6 +23,7 @@ from mee_addon.lens_profiles import HERO9_WIDE
 from mee_addon.tracking.accuracy import trajectory_errors
 from mee_addon.tracking.colmap_map import MapCamera, MapOptions, build_map
 from mee_addon.tracking.extend import GYRO_REACH_DEG, MAX_SECONDS, NO_GYRO, STABILISED, extend_past_map, gyro_to_follow
+from mee_addon.tracking.follow_join import join_by_following
 from mee_addon.tracking.keyframes import select_keyframes
 from mee_addon.tracking.register import register_frames
 from mee_addon.tracking.solve import followed_warning, key_views
@@ -171,3 +175,45 @@ def test_a_second_or_more_followed_is_a_warning_naming_the_frames():
         "frames 1308-1358 were followed past where the map ends, frame to frame, which drifts (centimetres a "
         "second, more towards a blank wall): check the head's path there in the viewport")
     assert followed_warning([(271, 275), (325, 330)], 30.0) is None
+
+
+def _model_of_its_own(views: dict, from_frame: int, sim) -> dict:
+    """The views with those from ``from_frame`` on moved into coordinates of their own by
+    ``sim``, as a second COLMAP model holds them: model 1, sharing no keyframe with model 0."""
+    out = {}
+    for i, view in views.items():
+        if i < from_frame:
+            out[i] = view
+            continue
+        R = sim.rotation.matrix()
+        R_cw = view.pose.rotation.matrix() @ R.T
+        centre = sim.scale * R @ (-view.pose.rotation.matrix().T @ np.asarray(view.pose.translation)) + sim.translation
+        pose = pycolmap.Rigid3d(pycolmap.Rotation3d(R_cw), -R_cw @ centre)
+        out[i] = dataclasses.replace(view, model=1, pose=pose, xyz=sim.scale * view.xyz @ R.T + sim.translation)
+    return out
+
+
+def test_a_walk_that_goes_on_in_a_model_of_its_own_is_joined_to_the_first_by_following_it(mapped, tmp_path):
+    """COLMAP starting a new model half-way down the street: its frames come out in coordinates of
+    their own, which calibration could only join by the walk's speed. Following the first model
+    on into the second's frames poses them in both, and the second lands where the camera was."""
+    video, truth, keys, views, cameras = mapped
+    elsewhere = pycolmap.Sim3d(0.37, pycolmap.Rotation3d(Rotation.from_euler("zyx", [40, -15, 5], degrees=True).as_matrix()),
+                               np.array([3.0, -1.0, 0.5]))
+    split = _model_of_its_own(views, int(4 * FPS), elsewhere)
+    two = [cameras[0], cameras[0]]
+    reg = register_frames(video, (640, 360), keys, split, two, threads=2)
+    extend_past_map(video, (640, 360), reg, split, two, np.array([0, 1]), FPS)
+    assert set(build_trajectory(reg, FPS).segment.tolist()) == {0, 1}
+    models = [pycolmap.Reconstruction(), pycolmap.Reconstruction()]
+    segment_of = np.array([0, 1])
+    records = join_by_following(video, (640, 360), reg, split, models, two, segment_of, FPS)
+    assert [r.get("reason") for r in records] == [None] and records[0]["segment"] == 1 and records[0]["into"] == 0
+    assert records[0]["scale"] == pytest.approx(1 / elsewhere.scale, rel=0.03)
+    assert segment_of.tolist() == [0, 0]
+    traj = build_trajectory(reg, FPS)
+    assert set(traj.segment.tolist()) == {0} and not (traj.status == LOST).any()
+    ang, pos = trajectory_errors(traj.R_wc, traj.p_wc, truth.R_wc, truth.p_wc, traj.status != LOST)
+    second = np.arange(len(pos)) >= 4 * FPS
+    # 4 s of walking (5.6 m) in a model of its own, put back within centimetres of where it was filmed.
+    assert np.median(pos[second]) < 3.0 and pos[second].max() < 8.0 and ang.max() < 1.0

@@ -3,8 +3,9 @@
 Where the camera loses track (a turn towards a plain facade), COLMAP starts a new model in
 coordinates of its own, and only the model holding the board placements is aligned: the
 frames of the others used to get the head pose of their nearest aligned neighbour, so a
-walk that lost the camera half-way froze in place. A short gap can be crossed with what the
-camera itself measured and one assumption about the walk:
+walk that lost the camera half-way froze in place. Models the SLAM stage could follow
+into across their boundary (``tracking.follow_join``) arrive joined already; for the rest, a
+short gap can be crossed with what the camera itself measured and one assumption about the walk:
 
 - rotation: the camera's gyro, its bias measured against the aligned track beside the gap,
   integrated over the gap, carries the last aligned orientation to the new model's first

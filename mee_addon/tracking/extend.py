@@ -193,9 +193,9 @@ def _pose(xy: np.ndarray, xyz: np.ndarray, camera: pycolmap.Camera, expected: np
     return pnp  # no position fits near the gyro's rotation: PnP's own pose rather than a lost frame
 
 
-def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segment: int, reg: Registration,
-            lost: np.ndarray, camera: pycolmap.Camera, fps: float, turns: _GyroTurns | None,
-            shutter: RollingShutter | None) -> None:
+def follow_from(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segment: int, reg: Registration,
+                lost: np.ndarray, camera: pycolmap.Camera, fps: float, turns: _GyroTurns | None,
+                shutter: RollingShutter | None) -> None:
     """Pose the ``lost`` frames of ``order`` (video indices from the mapped keyframe ``order[0]``
     outwards) in ``reg``, as ``segment``, until a frame cannot be posed. Frames that are neither
     posed nor lost (left to interpolation: between two strides of a 60 fps take's registration, or
@@ -249,8 +249,8 @@ def _follow(frames: dict[int, np.ndarray], order: list[int], view: KeyView, segm
             _refill(points, frames[index], camera, R_cw, centre, seen)
 
 
-def _anchor(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory, edge: int, step: int,
-            lead: int) -> int | None:
+def mapped_keyframe(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory, edge: int, step: int,
+                    lead: int) -> int | None:
     """The mapped keyframe to follow a lost span from: within the unbroken run of posed frames
     of one segment that ends at ``edge`` (``step`` -1: the run lies before it), the nearest
     ``lead`` frames or more from it, else the farthest there is; None where that run holds none."""
@@ -266,7 +266,7 @@ def _anchor(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory,
 
 
 @dataclass(frozen=True)
-class _Plan:
+class Plan:
     """One direction of following into one lost span: frames from the anchor keyframe outwards."""
 
     order: list[int]
@@ -277,7 +277,7 @@ class _Plan:
         return max(self.order[0], self.order[-1])
 
 
-def _plans(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory, fps: float) -> list[_Plan]:
+def _plans(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory, fps: float) -> list[Plan]:
     """Forward into each lost span from before it, then backward from after it, at most
     MAX_SECONDS into it each way; forward only to the span's middle where a keyframe after it
     can follow the rest, so neither side drifts further than it must (a 2 s gap in a street
@@ -285,13 +285,13 @@ def _plans(views: dict[int, KeyView], segment_of: np.ndarray, traj: Trajectory, 
     reach, lead = int(round(MAX_SECONDS * fps)), int(round(LEAD_SECONDS * fps))
     plans = []
     for first, last in traj.spans(LOST):
-        before = _anchor(views, segment_of, traj, first - 1, -1, lead) if first > 0 else None
-        after = _anchor(views, segment_of, traj, last + 1, 1, lead) if last < len(traj.status) - 1 else None
+        before = mapped_keyframe(views, segment_of, traj, first - 1, -1, lead) if first > 0 else None
+        after = mapped_keyframe(views, segment_of, traj, last + 1, 1, lead) if last < len(traj.status) - 1 else None
         if before is not None:
             end = min(last, first + reach - 1, (first + last) // 2 if after is not None else last)
-            plans.append(_Plan(list(range(before, end + 1)), (first, last)))
+            plans.append(Plan(list(range(before, end + 1)), (first, last)))
         if after is not None:
-            plans.append(_Plan(list(range(after, max(first, last - reach + 1) - 1, -1)), (first, last)))
+            plans.append(Plan(list(range(after, max(first, last - reach + 1) - 1, -1)), (first, last)))
     return sorted(plans, key=lambda plan: plan.needs_up_to)
 
 
@@ -312,8 +312,8 @@ def gyro_to_follow(streams: dict[str, TelemetryStream], stabilised: bool | None)
     return gyro, None
 
 
-def _gyro_turns(gyro: TelemetryStream | None, reg: Registration, mapped: np.ndarray, segment: int, plan: _Plan,
-                fps: float, no_gyro: str = NO_GYRO) -> tuple[_GyroTurns | None, dict]:
+def gyro_turns(gyro: TelemetryStream | None, reg: Registration, mapped: np.ndarray, segment: int, plan: Plan,
+               fps: float, no_gyro: str = NO_GYRO) -> tuple[_GyroTurns | None, dict]:
     """The gyro for one plan, its lag and bias fitted against the segment's ``mapped`` frames
     (posed before any following, so no followed frame judges the gyro) around the anchor, or
     None where it cannot be trusted there; and what was decided, for the record."""
@@ -371,9 +371,9 @@ def extend_past_map(video: str | os.PathLike, size: tuple[int, int], reg: Regist
                 order = [i for i in plan.order if i >= still[0]] if backward else plan.order
                 view = views[plan.order[0]]
                 segment = int(segment_of[view.model])
-                turns, note = _gyro_turns(gyro, reg, before_solved, segment, plan, fps, no_gyro)
+                turns, note = gyro_turns(gyro, reg, before_solved, segment, plan, fps, no_gyro)
                 notes.append(note)
-                _follow(frames, order, view, segment, reg, lost, cameras[view.model], fps, turns, shutter)
+                follow_from(frames, order, view, segment, reg, lost, cameras[view.model], fps, turns, shutter)
             needed = min((min(p.order) for p in plans), default=index + 1)
             frames = {i: frame for i, frame in frames.items() if i >= needed}
         if not plans:

@@ -40,7 +40,7 @@ def camera_poses(model: pycolmap.Reconstruction) -> Poses:
     return out
 
 
-def _fit(src: Poses, dst: Poses) -> tuple[pycolmap.Sim3d, bool] | None:
+def fit_poses(src: Poses, dst: Poses) -> tuple[pycolmap.Sim3d, bool] | None:
     """dst_from_src over the shared keyframes and whether it carries them onto each other
     (``MAX_CENTRE_MISFIT``, ``MAX_ROTATION_MISFIT_DEG``); None where they cannot be compared:
     fewer than MIN_SHARED, or centres without spread."""
@@ -67,14 +67,14 @@ def _fit(src: Poses, dst: Poses) -> tuple[pycolmap.Sim3d, bool] | None:
 def similarity(src: Poses, dst: Poses) -> pycolmap.Sim3d | None:
     """dst_from_src over their shared keyframes, or None where they cannot be compared or it
     does not carry the shared cameras onto each other."""
-    fit = _fit(src, dst)
+    fit = fit_poses(src, dst)
     return fit[0] if fit is not None and fit[1] else None
 
 
 def agree(src: Poses, dst: Poses) -> bool | None:
     """Whether one similarity carries the shared cameras of two maps of the same keyframes onto
     each other; None where too few are shared to say."""
-    fit = _fit(src, dst)
+    fit = fit_poses(src, dst)
     return None if fit is None else fit[1]
 
 

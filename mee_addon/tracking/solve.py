@@ -49,6 +49,7 @@ from .colmap_map import (
     seed_everything,
 )
 from .extend import NO_GYRO, extend_past_map, gyro_to_follow
+from .follow_join import join_by_following
 from .gyro_check import MapCheck, bent
 from .keyframes import MIN_CORNERS, KeyframeOptions, Keyframes, select_keyframes
 from .lens_choice import BoardScan, LensChoice, choose_lens, held_to_range, priors, rounded
@@ -162,6 +163,11 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
     extended, followed_by = extend_past_map(video, size, reg, views, cameras, segment_of, info.fps, gyro,
                                             no_gyro or NO_GYRO, shutter)
     seconds["extend"] = time.perf_counter() - clock
+    clock = time.perf_counter()
+    report(0.99, "joining models that follow one another")
+    joins = join_by_following(video, size, reg, views, models, cameras, segment_of, info.fps, gyro, no_gyro or NO_GYRO,
+                              shutter)
+    seconds["join"] = time.perf_counter() - clock
     if (followed := followed_warning(extended, info.fps)) is not None:
         warnings.append(followed)
     traj = build_trajectory(reg, info.fps)
@@ -185,7 +191,7 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         "solved_fraction": float(np.mean(traj.status == SOLVED)),
         "interpolated_fraction": float(np.mean(traj.status == INTERPOLATED)), "registered_fraction": registered,
         "registration_stride": stride, "lost_spans": traj.spans(LOST), "extended_spans": extended,
-        "extended_by": followed_by, "segments": traj.segments(),
+        "extended_by": followed_by, "joined_by_following": joins, "segments": traj.segments(),
         "camera": _camera_report(cameras[0], lens, choice), "lens": choice.to_json(lens),
         "K": lens.K.tolist(), "pass_seconds": {k: round(v, 2) for k, v in seconds.items()}, "threads": threads,
         "stabilisation": {"stabilised": info.stabilised, **body.record}, "warnings": warnings,
