@@ -149,6 +149,19 @@ def _train(args: argparse.Namespace) -> dict:
                                                    ("width", args.width)) if v is not None})
 
 
+def _readout_ms(text: str) -> float:
+    """A rolling-shutter readout in milliseconds, as take.json's ``camera_readout_ms`` allows."""
+    from .take import MAX_READOUT_MS
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0.0 <= value <= MAX_READOUT_MS:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a readout from 0 to {MAX_READOUT_MS:g} ms")
+    return value
+
+
 def _count(text: str) -> int:
     """A command-line count: a whole number, 0 or more (argparse says which argument was wrong)."""
     try:
@@ -215,7 +228,9 @@ def _slam(args: argparse.Namespace) -> dict:
     if args.intrinsics and args.lens:
         raise InputError(None, "--intrinsics and --lens both give the lens", "Give one of them")
     known = parse_intrinsics(args.intrinsics) if args.intrinsics else read_lens_file(args.lens) if args.lens else None
-    summary = solve_video(args.video, args.out, known, SolveOptions(threads=args.threads), _reporter(args, "slam"))
+    readout = None if args.readout_ms is None else args.readout_ms / 1000.0
+    summary = solve_video(args.video, args.out, known, SolveOptions(threads=args.threads, readout_s=readout),
+                          _reporter(args, "slam"))
     return {"video": str(args.video), "out": str(args.out), **summary}
 
 
@@ -352,6 +367,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "maps the keyframes better), or estimated)")
     p.add_argument("--lens", default=None, metavar="FILE.json",
                    help="the lens as JSON: model, fx, fy, cx, cy, dist (and width, height if not the video's)")
+    p.add_argument("--readout-ms", type=_readout_ms, default=None, metavar="MS",
+                   help="the rolling shutter's readout, top row to bottom, 0 for a global shutter (default: read off the "
+                   "map with the camera's gyro, where the file has one)")
     p.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
     p.set_defaults(run=_slam)
 

@@ -33,7 +33,10 @@ SIDES = ("left", "right")
 MAX_DEPTH = 8
 #: The entries this version reads; others are kept as they are when the take is written back.
 _KNOWN = {"version", "watch_left", "watch_right", "video", "camera_start_wall_time", "board", "camera_rig",
-          "camera_intrinsics", "segments", "swap_watches", "hand_detector", "hold_planted_feet"}
+          "camera_intrinsics", "camera_readout_ms", "segments", "swap_watches", "hand_detector", "hold_planted_feet"}
+#: The longest rolling-shutter readout take.json accepts (ms): a GoPro reads 10-30 ms a frame,
+#: and a readout longer than a 30 fps frame's 33 ms is no camera's.
+MAX_READOUT_MS = 40.0
 #: How the calibration's time sync sees hands: a learned detector on real footage, the
 #: renderer's skin colour on synthetic takes (which is all it can see).
 HAND_DETECTORS = ("mediapipe", "skin_colour")
@@ -60,6 +63,9 @@ class TakeSpec:
     camera_rig: CameraRig = field(default_factory=CameraRig)
     #: The head camera's lens (``_intrinsics``), for ``Lens.from_intrinsics``; None: tracking finds it.
     camera_intrinsics: dict[str, Any] | None = None
+    #: The head camera's rolling-shutter readout (ms, top row to bottom; 0: a global shutter);
+    #: None: tracking reads it off the map where the camera's gyro allows (``rolling_shutter``).
+    camera_readout_ms: float | None = None
     segments: dict[str, tuple[float, float]] = field(default_factory=dict)
     swap_watches: bool = False
     hand_detector: str = "mediapipe"
@@ -86,6 +92,8 @@ class TakeSpec:
             out["camera_rig"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in rig.items()}
         if self.camera_intrinsics is not None:
             out["camera_intrinsics"] = dict(self.camera_intrinsics)
+        if self.camera_readout_ms is not None:
+            out["camera_readout_ms"] = self.camera_readout_ms
         if self.segments:
             out["segments"] = {name: list(span) for name, span in self.segments.items()}
         if self.swap_watches:
@@ -260,6 +268,9 @@ def parse_take(path: Path, take: dict[str, Any]) -> TakeSpec:
     intrinsics = None
     if (entry := check.section(take, "camera_intrinsics")) is not None:
         intrinsics = _intrinsics(check, entry)
+    readout = take.get("camera_readout_ms")
+    if readout is not None:
+        readout = check.number(take, "camera_readout_ms", 0.0, MAX_READOUT_MS)
     segments = {}
     for name, span in (check.section(take, "segments") or {}).items():
         if name not in SEGMENT_NAMES:
@@ -283,7 +294,7 @@ def parse_take(path: Path, take: dict[str, Any]) -> TakeSpec:
         video=check.text(take, "video"), watch_left=check.text(take, "watch_left", required=False),
         watch_right=check.text(take, "watch_right", required=False),
         camera_start_wall_time=check.time(take, "camera_start_wall_time"), board=board, camera_rig=rig,
-        camera_intrinsics=intrinsics, segments=segments, swap_watches=swap, hand_detector=detector,
+        camera_intrinsics=intrinsics, camera_readout_ms=readout, segments=segments, swap_watches=swap, hand_detector=detector,
         hold_planted_feet=hold_feet, extra={k: v for k, v in take.items() if k not in _KNOWN},
     )
 

@@ -1,6 +1,6 @@
 """The inputs of the stages a person sets between runs: the board's height, where the camera
-sits on a mark, the head camera's lens, the hand detector and whether planted feet are held
-still, all kept in take.json.
+sits on a mark, the head camera's lens and rolling-shutter readout, the hand detector and
+whether planted feet are held still, all kept in take.json.
 
 Kept in take.json, not in Blender, so the command line, a re-run and the next session see
 the same choices, and every stage that read take.json is then out of date by the same rule
@@ -26,6 +26,8 @@ class TakeSettings:
     camera_above_mark_m: float
     #: ``camera_intrinsics`` (any OpenCV model, the video's pixels); None: tracking finds the lens.
     lens: dict[str, Any] | None
+    #: ``camera_readout_ms`` (0: a global shutter); None: tracking reads it off the map.
+    readout_ms: float | None
     hand_detector: str
     hold_planted_feet: bool
 
@@ -37,7 +39,7 @@ def current_settings(take_dir: str | os.PathLike) -> TakeSettings:
 def _settings_of(spec: TakeSpec) -> TakeSettings:
     above = spec.camera_rig.camera_above_mark_m
     return TakeSettings((spec.board or BOARD).height_m, ABOVE_MARK_M if above is None else above, spec.camera_intrinsics,
-                        spec.hand_detector, spec.hold_planted_feet)
+                        spec.camera_readout_ms, spec.hand_detector, spec.hold_planted_feet)
 
 
 def save_settings(take_dir: str | os.PathLike, **changes: Any) -> list[str]:
@@ -63,6 +65,10 @@ def _with(spec: TakeSpec, changes: dict[str, Any]) -> dict[str, Any]:
         entries.pop("camera_intrinsics", None)
         if changes["lens"] is not None:
             entries["camera_intrinsics"] = dict(changes["lens"])
+    if "readout_ms" in changes:
+        entries.pop("camera_readout_ms", None)
+        if changes["readout_ms"] is not None:
+            entries["camera_readout_ms"] = changes["readout_ms"]
     if "hand_detector" in changes:
         entries["hand_detector"] = changes["hand_detector"]
     if "hold_planted_feet" in changes:

@@ -1,6 +1,6 @@
 """The take's settings dialog: the inputs of the stages that are not files (the board's
-height, the camera on a mark, the lens, the hand detector, whether planted feet are held),
-written into take.json.
+height, the camera on a mark, the lens and its rolling-shutter readout, the hand detector,
+whether planted feet are held), written into take.json.
 
 From a script only the properties passed are changed (``is_property_set``), so
 ``bpy.ops.mee.take_settings(board_height_m=0.72)`` leaves the lens and the detector alone.
@@ -14,7 +14,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
 from ..mee_addon.errors import InputError
 from ..mee_addon.stages import STAGES
 from ..mee_addon.stages.status import stage_states
-from ..mee_addon.take import HAND_DETECTORS
+from ..mee_addon.take import HAND_DETECTORS, MAX_READOUT_MS
 from ..mee_addon.take_settings import current_settings, save_settings
 from .import_take import TAKE_PROP
 
@@ -24,8 +24,8 @@ _DIGITS = 4
 
 
 class MEE_OT_take_settings(bpy.types.Operator):
-    """Set the take's board height, the camera's height on a mark, its lens, the hand detector and whether planted
-    feet are held (kept in take.json; the stages that read them are then out of date)"""
+    """Set the take's board height, the camera's height on a mark, its lens and readout, the hand detector and
+    whether planted feet are held (kept in take.json; the stages that read them are then out of date)"""
 
     bl_idname = "mee.take_settings"
     bl_label = "Take Settings"
@@ -39,6 +39,11 @@ class MEE_OT_take_settings(bpy.types.Operator):
         ("file", "From File", "A lens JSON (model, fx, fy, cx, cy, dist), such as stage_slam.json's summary.lens of "
                               "another take filmed with this camera and settings")])
     lens_file: StringProperty(name="Lens File", subtype="FILE_PATH", description="Empty: keep the lens take.json has")
+    readout_source: EnumProperty(name="Rolling Shutter", items=[
+        ("read", "Read It Off the Map", "Camera tracking finds the readout with the camera's gyro (GoPro files carry one)"),
+        ("given", "Given", "The camera's readout, top row to bottom, where you know it (0 for a global shutter)")])
+    readout_ms: FloatProperty(name="Readout (ms)", description="Time the sensor takes to read a frame from its top row "
+                              "to its bottom row; 0 for a global shutter", min=0.0, max=MAX_READOUT_MS, precision=1)
     hand_detector: EnumProperty(name="Hand Detector", items=[
         (name, name.replace("_", " ").title(), "MediaPipe Hands, for real footage" if name == "mediapipe"
          else "The renderer's skin colour, for synthetic takes only") for name in HAND_DETECTORS])
@@ -59,6 +64,8 @@ class MEE_OT_take_settings(bpy.types.Operator):
         self.board_height_m, self.camera_above_mark_m = now.board_height_m, now.camera_above_mark_m
         self.lens_source, self.hand_detector = ("file" if now.lens else "find"), now.hand_detector
         self.hold_planted_feet = now.hold_planted_feet
+        self.readout_source = "read" if now.readout_ms is None else "given"
+        self.readout_ms = 20.0 if now.readout_ms is None else now.readout_ms
         return context.window_manager.invoke_props_dialog(self, width=420)
 
     def draw(self, context):
@@ -67,6 +74,9 @@ class MEE_OT_take_settings(bpy.types.Operator):
             layout.prop(self, name)
         if self.lens_source == "file":
             layout.prop(self, "lens_file")
+        layout.prop(self, "readout_source")
+        if self.readout_source == "given":
+            layout.prop(self, "readout_ms")
         layout.prop(self, "hand_detector")
         layout.prop(self, "hold_planted_feet")
 
@@ -94,6 +104,10 @@ class MEE_OT_take_settings(bpy.types.Operator):
         for name in ("hand_detector", "hold_planted_feet"):
             if given(name):
                 changes[name] = getattr(self, name)
+        if given("readout_source") and self.readout_source == "read":
+            changes["readout_ms"] = None
+        elif given("readout_ms"):
+            changes["readout_ms"] = round(self.readout_ms, 2)
         if given("lens_source") and self.lens_source == "find":
             changes["lens"] = None
         elif self.lens_file:

@@ -80,3 +80,7 @@ def test_take_settings_go_into_take_json_and_the_stages_that_read_it_are_out_of_
     assert read_take_spec(take).camera_intrinsics is None and read_take_spec(take).board.height_m == 0.72
     assert bpy.ops.mee.take_settings(hold_planted_feet=False) == {"FINISHED"}  # a skate: feet that slide on purpose
     assert read_take_spec(take).hold_planted_feet is False and read_take_spec(take).board.height_m == 0.72
+    assert bpy.ops.mee.take_settings(readout_ms=18.5) == {"FINISHED"}  # the camera's rolling shutter, known
+    assert read_take_spec(take).camera_readout_ms == 18.5 and read_take_spec(take).hold_planted_feet is False
+    assert bpy.ops.mee.take_settings(readout_source="read") == {"FINISHED"}
+    assert read_take_spec(take).camera_readout_ms is None

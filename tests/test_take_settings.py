@@ -44,6 +44,24 @@ def test_planted_feet_are_held_unless_the_take_says_not(take):
         read_take_spec(take)
 
 
+def test_a_known_rolling_shutter_readout_is_kept_and_given_to_camera_tracking(take):
+    """Without one, tracking reads the readout off the map; a user who knows the camera's (or
+    that it has a global shutter, 0) sets it, and the slam stage tracks with it."""
+    from mee_addon.stages.slam import options_for
+
+    assert current_settings(take).readout_ms is None and options_for(read_take_spec(take)).readout_s is None
+    assert save_settings(take, readout_ms=18.5) == ["readout_ms"]
+    assert json.loads((take / "take.json").read_text())["camera_readout_ms"] == 18.5
+    assert options_for(read_take_spec(take)).readout_s == pytest.approx(0.0185)
+    assert save_settings(take, readout_ms=0.0) == ["readout_ms"] and options_for(read_take_spec(take)).readout_s == 0.0
+    assert save_settings(take, readout_ms=None) == ["readout_ms"]
+    assert "camera_readout_ms" not in json.loads((take / "take.json").read_text())
+    before = (take / "take.json").read_text()
+    with pytest.raises(InputError, match=r"'camera_readout_ms' is 250.*from 0.0 to 40.0"):
+        save_settings(take, readout_ms=250.0)  # seconds' worth of milliseconds: no camera reads a frame that slowly
+    assert (take / "take.json").read_text() == before
+
+
 def test_a_bad_value_names_its_key_and_leaves_take_json_as_it_was(take):
     before = (take / "take.json").read_text()
     with pytest.raises(InputError, match="board.height_m"):

@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pytest
 
+from mee_addon.cli import main
 from mee_addon.lens import Lens
 from mee_addon.lens_profiles import HERO6_WIDE
 from mee_addon.tracking.solve import MAX_UNIT_FOCAL, SolveOptions, solve_video
@@ -23,6 +24,17 @@ def _track(video: str, out):
     summary = solve_video(f"{FIXTURES}/{video}", out, options=SolveOptions(threads=2))
     with np.load(out / "camera.npz") as data:
         return summary, dict(data)
+
+
+def test_a_readout_given_for_a_video_without_a_gyro_is_named_as_unused(tmp_path, capsys):
+    """The fisheye glasses record no telemetry: a readout the user gives cannot be undone
+    without the camera's turn during it, and the warning says so instead of dropping it."""
+    assert main(["slam", "--video", f"{FIXTURES}/aria-fisheye-walk.mp4", "--out", str(tmp_path), "--readout-ms", "15",
+                 "--json", "--progress", "none"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["rolling_shutter"] == {"readout_ms": None, "source": None, "reason": "no camera gyro in known axes"}
+    assert ("a rolling-shutter readout of 15 ms was given, but no camera gyro in known axes to undo it with: the frames "
+            "were tracked as filmed") in summary["warnings"]
 
 
 @pytest.fixture(scope="module")

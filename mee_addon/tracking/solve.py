@@ -143,6 +143,9 @@ def solve_video(video: str | os.PathLike, out_dir: str | os.PathLike, intrinsics
         report(0.68, "reading the rolling shutter off the map")
         frame_of = dict(zip(keys.names, keys.indices.tolist(), strict=True))
         models, shutter, readout = _unrolled(models, gyro, misfit is not None, size[1], info.fps, frame_of, options.readout_s)
+        if options.readout_s and shutter is None:
+            warnings.append(f"a rolling-shutter readout of {1000 * options.readout_s:g} ms was given, but {readout['reason']} "
+                            "to undo it with: the frames were tracked as filmed")
         seconds["readout"] = time.perf_counter() - clock
         clock = time.perf_counter()
         report(0.7, "placing the keyframes the map left out")
