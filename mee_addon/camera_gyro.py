@@ -147,10 +147,10 @@ class GyroFit:
 
     def path(self, gyro: TelemetryStream, start_s: float, end_s: float) -> GyroPath:
         """The orientation between two frame times, integrated once, lag and bias removed."""
-        return GyroPath(_lagged(gyro, self.lag_s), start_s, end_s, self.bias)
+        return GyroPath(lagged(gyro, self.lag_s), start_s, end_s, self.bias)
 
 
-def _lagged(gyro: TelemetryStream, lag_s: float) -> TelemetryStream:
+def lagged(gyro: TelemetryStream, lag_s: float) -> TelemetryStream:
     """The gyro on the picture's clock: its reading at frame time t is the one at t + ``lag_s``."""
     return dataclasses.replace(gyro, time_s=gyro.time_s - lag_s)
 
@@ -164,7 +164,7 @@ def fit_gyro(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, anchor_
         return None
 
     def fit_at_lag(lag: float) -> GyroFit | None:
-        shifted = _lagged(gyro, lag)
+        shifted = lagged(gyro, lag)
         bias = gyro_bias(shifted, times, R_wc, anchor_s)
         off = gyro_disagreement_deg(shifted, times, R_wc, anchor_s, bias)
         return None if off is None else GyroFit(lag, bias, off)

@@ -114,11 +114,32 @@ def twins(short_take, tmp_path_factory):
     return {name: evaluate_take(folder / name) for name in ("plain", "stabilised", "uncorrected")} | {"dir": folder}
 
 
+def _camera_rotation_errors_deg(take, key: str) -> np.ndarray:
+    """The tracked camera's rotations ``key`` of camera.npz against the body's true ones, after the
+    one rotation that best aligns them (the world alignment's share)."""
+    from scipy.spatial.transform import Rotation
+
+    with np.load(take / "camera.npz") as camera, np.load(take / "gt.npz") as truth:
+        tracked = camera["status"] > 0
+        R, R_true = camera[key][tracked], truth["camera_R_wc"][: len(camera["status"])][tracked]
+    offset = Rotation.from_matrix(R_true @ np.swapaxes(R, 1, 2)).mean().as_matrix()
+    return np.degrees(rot.matrix_angle(offset @ R, R_true))
+
+
 def test_the_head_rotation_with_the_correction_matches_an_unstabilised_take(twins):
     plain, corrected, uncorrected = (twins[k]["head_rot_err_deg"] for k in ("plain", "stabilised", "uncorrected"))
     assert corrected < 1.0
     assert corrected < plain + 0.3  # as good as filmed unstabilised (0.36 against 0.98 measured)
-    assert uncorrected > corrected + 0.5  # what the correction is worth on this clip
+    # What the correction is worth on this clip, in the tracked camera: the picture turned unlike the body.
+    stabilised = twins["dir"] / "stabilised"
+    body, picture = (np.percentile(_camera_rotation_errors_deg(stabilised, key), 90) for key in ("R_wc", "R_wc_image"))
+    assert picture > body + 1.0  # the smoothed picture lags the turns: 2.25° against 0.34° measured
+    # Calibration then turns the camera by its gyro (``camera_turns``), which puts the quick turns the
+    # stabilisation took out back: the picture's rotations taken for the body's still give the head
+    # within a degree, and as well as the corrected ones.
+    assert uncorrected < 1.0 and uncorrected < corrected + 0.3
+    record = json.loads((twins["dir"] / "uncorrected" / "calibration.json").read_text())["camera"]["gyro_turns"]
+    assert record["used"] is True and record["moved_deg"]["max"] > 5.0  # 9.7° in the quickest turn
 
 
 def test_the_slam_stage_records_how_the_convention_was_checked(twins):

@@ -22,6 +22,7 @@ from ..take import Board, CameraRig
 from . import camera_alignment as align
 from . import checks
 from .camera_path import with_accelerometer
+from .camera_turns import gyro_turned
 from .grav_axes import GravAxes
 from .lost_ends import carry_lost_end
 from .model_bridge import join_models
@@ -116,6 +117,7 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
                                              world_from_slam.R.T @ [0.0, 0.0, 1.0], world_from_slam.scale)
     findings += checks.lost_end_carried(carried, float(times[-1]))
     tracked = np.interp(times, track.time_s, track.tracked.astype(float)) > 0.5
+    R_slam, gyro_turns = gyro_turned(times, R_slam, tracked, telemetry.gyro)
     grav = camera_gravity(telemetry, axes, camera_npz)
     in_still = segments["still"].contains(times, 0.5)
     levelled = None
@@ -131,7 +133,8 @@ def calibrate_camera(camera_npz: Path | None, video: Path, segments: dict[str, S
     summary = {"source": "camera.npz", "slam_model": model, "world_from_slam": world_from_slam.to_json(), "h0_m": board.height_m,
                "placement_order": [mark + 1 for mark in used], "placement_errors_cm": (100 * errors).round(2).tolist(),
                "T_head_cam": {"R": R_head_cam.tolist(), "t": camera_in_head.tolist()}, "other_models": bridges,
-               "lost_end_carried": carried, "jumps": jump_records, "accelerometer": accelerometer}
+               "lost_end_carried": carried, "jumps": jump_records, "accelerometer": accelerometer,
+               "gyro_turns": gyro_turns}
     if grav is not None and tracked.any():
         summary["vertical_vs_grav"], grav_findings = checks.vertical_against_gravity(R_wc, grav, tracked)
         summary["vertical_vs_grav"]["levelled_by_grav"] = levelled
