@@ -101,9 +101,9 @@ def _followed(frames: dict[int, np.ndarray], b: _Boundary, forward: bool, reg: R
     edge, step = (b.last, -1) if forward else (b.first, 1)
     anchor = mapped_keyframe(views, segment_of, build_trajectory(reg, fps), edge, step, int(round(LEAD_SECONDS * fps)))
     note: dict = {"direction": "forward" if forward else "backward"}
-    if anchor is None:
-        return {}, {}, {**note, "frames": 0, "reason": "no mapped keyframe beside the boundary"}
     reach, overlap = int(round(MAX_SECONDS * fps)), int(round(OVERLAP_S * fps))
+    if anchor is None or abs(anchor - edge) > reach - overlap:
+        return {}, {}, {**note, "frames": 0, "reason": f"no mapped keyframe within {MAX_SECONDS - OVERLAP_S:g} s of the boundary"}
     if forward:
         order = list(range(anchor, min(b.after_end, b.first + overlap - 1, anchor + reach) + 1))
     else:
