@@ -19,6 +19,13 @@ from .capture.video import TelemetryStream
 
 #: Seconds of tracked frames on each side of an anchor against which the bias is measured.
 BIAS_WINDOW_S = 2.0
+#: A gyro that misses the tracked turns by more than this at the median pair (keyframes, or a
+#: second of frames), its bias taken out, does not turn with the picture (``gyro_check``,
+#: ``calibration.camera_turns``).
+MAX_MEDIAN_MISFIT_DEG = 0.5
+#: A bias past this (degrees a second, on any axis) is the picture turning steadily past a gyro
+#: that does not see it (a drone yawing under a gimbal), not a GoPro's bias (about 0.5°/s).
+MAX_BIAS_DEG_S = 2.0
 #: Tracked rotations are compared with the gyro's over stretches this long (seconds): per frame
 #: pair the tracking's own noise (about 0.05° a frame) would swamp a bias of 0.5°/s.
 AGREEMENT_STRETCH_S = 0.5

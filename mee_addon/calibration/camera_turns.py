@@ -31,10 +31,18 @@ import numpy as np
 from scipy.ndimage import median_filter
 from scipy.spatial.transform import Rotation
 
-from ..camera_gyro import COARSE_LAG_STEP_S, LAG_GAIN, MAX_LAG_S, GyroPath, gyro_covers, lagged
+from ..camera_gyro import (
+    COARSE_LAG_STEP_S,
+    LAG_GAIN,
+    MAX_BIAS_DEG_S,
+    MAX_LAG_S,
+    MAX_MEDIAN_MISFIT_DEG,
+    GyroPath,
+    gyro_covers,
+    lagged,
+)
 from ..capture.video import TelemetryStream
 from ..rotations import matrix_angle
-from ..tracking.gyro_check import MAX_BIAS_DEG_S, MAX_MEDIAN_MISFIT_DEG
 
 #: Half the window (seconds) of the running median by which tracking holds the gyro's integral.
 CROSSOVER_S = 30.0

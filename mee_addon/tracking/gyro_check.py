@@ -20,7 +20,7 @@ import numpy as np
 import pycolmap
 from scipy.spatial.transform import Rotation
 
-from ..camera_gyro import GyroPath, gyro_covers
+from ..camera_gyro import MAX_BIAS_DEG_S, MAX_MEDIAN_MISFIT_DEG, GyroPath, gyro_covers
 from ..capture.video import TelemetryStream
 from ..rotations import matrix_angle
 from .keyframes import Keyframes
@@ -31,12 +31,6 @@ from .merge import camera_poses
 MAX_GAP_S = 2.0
 #: A map whose turn between two neighbouring keyframes is further than this from the gyro's is bent.
 MAX_MISFIT_DEG = 5.0
-#: A gyro that misses the map's turns by more than this at the median pair, its bias taken out,
-#: does not turn with the picture, and judges nothing.
-MAX_MEDIAN_MISFIT_DEG = 0.5
-#: A bias past this (degrees a second, on any axis) is the picture turning steadily past a gyro
-#: that does not see it (a drone yawing under a gimbal), not a GoPro's bias (about 0.5°/s).
-MAX_BIAS_DEG_S = 2.0
 
 
 @dataclass(frozen=True)
