@@ -10,7 +10,9 @@ whether the gyro turns with the picture at all (a picture stabilised in the came
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -134,6 +136,20 @@ def gyro_disagreement_deg(gyro: TelemetryStream, times: np.ndarray, R_wc: np.nda
     return float(np.degrees(np.median(Rotation.from_matrix(np.swapaxes(tracked, -1, -2) @ measured).magnitude())))
 
 
+def median_bias(gyro_turns: np.ndarray, tracked_turns: np.ndarray, seconds: np.ndarray) -> np.ndarray:
+    """The gyro's bias (rad/s, camera axes) from pairs of tracked orientations ``seconds`` apart:
+    per pair the gyro's turn is about tracking's turned on by bias x time, and the median of that
+    over the pairs does not move for the few where the track is bent or drifts."""
+    beyond = np.swapaxes(tracked_turns, -1, -2) @ gyro_turns
+    return np.median(Rotation.from_matrix(beyond).as_rotvec() / seconds[:, None], axis=0)
+
+
+def turns_with_picture(median_misfit_deg: float, bias: np.ndarray) -> bool:
+    """Whether a gyro whose turns miss tracking's by ``median_misfit_deg`` at the median pair, its
+    ``bias`` (rad/s) taken out, turns with the picture (``MAX_MEDIAN_MISFIT_DEG``, ``MAX_BIAS_DEG_S``)."""
+    return median_misfit_deg <= MAX_MEDIAN_MISFIT_DEG and float(np.degrees(np.abs(bias)).max()) <= MAX_BIAS_DEG_S
+
+
 def gyro_covers(gyro: TelemetryStream, start_s: float, end_s: float) -> bool:
     """Whether the gyro has finite readings from ``start_s`` to ``end_s``, none missing for long."""
     inside = (gyro.time_s >= start_s) & (gyro.time_s <= end_s)
@@ -162,6 +178,25 @@ def lagged(gyro: TelemetryStream, lag_s: float) -> TelemetryStream:
     return dataclasses.replace(gyro, time_s=gyro.time_s - lag_s)
 
 
+Fit = TypeVar("Fit")
+
+
+def best_lag(fit_at_lag: Callable[[float], Fit | None], misfit: Callable[[Fit], float]) -> Fit | None:
+    """The fit at the gyro's lag within MAX_LAG_S whose ``misfit`` is least: COARSE_LAG_STEP_S
+    steps, then 1 ms about the best; the fit at no lag unless the best is clearly better
+    (LAG_GAIN); None where there is none at no lag."""
+    fits = {float(lag): fit_at_lag(float(lag)) for lag in np.round(np.arange(-MAX_LAG_S, MAX_LAG_S + 1e-9, COARSE_LAG_STEP_S), 4)}
+    none = fits[0.0]
+    if none is None:
+        return None
+    coarse = min((lag for lag, fit in fits.items() if fit is not None), key=lambda lag: misfit(fits[lag]))
+    for lag in np.round(np.arange(coarse - COARSE_LAG_STEP_S, coarse + COARSE_LAG_STEP_S + 1e-9, 0.001), 4):
+        if abs(lag) <= MAX_LAG_S + 1e-9 and float(lag) not in fits:
+            fits[float(lag)] = fit_at_lag(float(lag))
+    best = min((fit for fit in fits.values() if fit is not None), key=misfit)
+    return best if misfit(best) < LAG_GAIN * misfit(none) else none
+
+
 def fit_gyro(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, anchor_s: float) -> GyroFit | None:
     """The lag within MAX_LAG_S, and its bias, at which the gyro best matches the tracked
     rotations ``R_wc`` at ``times`` within BIAS_WINDOW_S of ``anchor_s``; None where too few
@@ -176,15 +211,4 @@ def fit_gyro(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, anchor_
         off = gyro_disagreement_deg(shifted, times, R_wc, anchor_s, bias)
         return None if off is None else GyroFit(lag, bias, off)
 
-    fits = {}
-    for lag in np.round(np.arange(-MAX_LAG_S, MAX_LAG_S + 1e-9, COARSE_LAG_STEP_S), 4):
-        fits[float(lag)] = fit_at_lag(float(lag))
-    if fits.get(0.0) is None:
-        return None
-    coarse = min((f for f in fits.values() if f is not None), key=lambda f: f.disagreement_deg)
-    for lag in np.round(np.arange(coarse.lag_s - COARSE_LAG_STEP_S, coarse.lag_s + COARSE_LAG_STEP_S + 1e-9, 0.001), 4):
-        if abs(lag) <= MAX_LAG_S + 1e-9 and float(lag) not in fits:
-            fits[float(lag)] = fit_at_lag(float(lag))
-    best = min((f for f in fits.values() if f is not None), key=lambda f: f.disagreement_deg)
-    none = fits[0.0]
-    return best if best.disagreement_deg < LAG_GAIN * none.disagreement_deg else none
+    return best_lag(fit_at_lag, lambda fit: fit.disagreement_deg)

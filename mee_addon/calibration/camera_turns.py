@@ -31,16 +31,7 @@ import numpy as np
 from scipy.ndimage import median_filter
 from scipy.spatial.transform import Rotation
 
-from ..camera_gyro import (
-    COARSE_LAG_STEP_S,
-    LAG_GAIN,
-    MAX_BIAS_DEG_S,
-    MAX_LAG_S,
-    MAX_MEDIAN_MISFIT_DEG,
-    GyroPath,
-    gyro_covers,
-    lagged,
-)
+from ..camera_gyro import GyroPath, best_lag, gyro_covers, lagged, median_bias, turns_with_picture
 from ..capture.video import TelemetryStream
 from ..rotations import matrix_angle
 
@@ -64,40 +55,22 @@ def _stretches(times: np.ndarray, tracked: np.ndarray) -> tuple[np.ndarray, np.n
     return first[near], last[near]
 
 
-def _bias(path: GyroPath, times: np.ndarray, R_wc: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
-    """The gyro's bias (rad/s, camera axes): the median over the stretches of the gyro's turn
-    beyond tracking's, per second (a stretch where the map drifts does not move it)."""
-    tracked = np.swapaxes(R_wc[first], 1, 2) @ R_wc[last]
-    beyond = np.swapaxes(tracked, 1, 2) @ path.between(times[first], times[last])
-    return np.median(Rotation.from_matrix(beyond).as_rotvec() / (times[last] - times[first])[:, None], axis=0)
-
-
-def _median_misfit_deg(path: GyroPath, times: np.ndarray, R_wc: np.ndarray, first: np.ndarray, last: np.ndarray) -> float:
-    """The median angle between the gyro's turn and tracking's over the stretches."""
-    turns = np.swapaxes(R_wc[first], 1, 2) @ R_wc[last]
-    return float(np.degrees(np.median(matrix_angle(turns, path.between(times[first], times[last])))))
-
-
 def _fitted(gyro: TelemetryStream, times: np.ndarray, R_wc: np.ndarray, first: np.ndarray,
             last: np.ndarray) -> tuple[float, np.ndarray, float, GyroPath]:
     """(lag, bias, median misfit, the integral less the bias) at the gyro's lag behind the picture
     (within MAX_LAG_S) that matches tracking's one-second turns best, as ``camera_gyro.fit_gyro``
-    finds it beside a span: 5 ms steps, then 1 ms about the best, zero unless clearly worse."""
+    finds it beside a span (``best_lag``)."""
     start, end = float(times[0]), float(times[-1])
+    turns = np.swapaxes(R_wc[first], 1, 2) @ R_wc[last]
 
     def at(lag: float) -> tuple[float, np.ndarray, float, GyroPath]:
         shifted = lagged(gyro, lag)
-        bias = _bias(GyroPath(shifted, start, end), times, R_wc, first, last)
+        bias = median_bias(GyroPath(shifted, start, end).between(times[first], times[last]), turns, times[last] - times[first])
         path = GyroPath(shifted, start, end, bias)
-        return lag, bias, _median_misfit_deg(path, times, R_wc, first, last), path
+        misfit = float(np.degrees(np.median(matrix_angle(turns, path.between(times[first], times[last])))))
+        return lag, bias, misfit, path
 
-    fits = {float(lag): at(float(lag)) for lag in np.round(np.arange(-MAX_LAG_S, MAX_LAG_S + 1e-9, COARSE_LAG_STEP_S), 4)}
-    coarse = min(fits.values(), key=lambda fit: fit[2])[0]
-    for lag in np.round(np.arange(coarse - COARSE_LAG_STEP_S, coarse + COARSE_LAG_STEP_S + 1e-9, 0.001), 4):
-        if abs(lag) <= MAX_LAG_S + 1e-9 and float(lag) not in fits:
-            fits[float(lag)] = at(float(lag))
-    best = min(fits.values(), key=lambda fit: fit[2])
-    return best if best[2] < LAG_GAIN * fits[0.0][2] else fits[0.0]
+    return best_lag(at, lambda fit: fit[2])
 
 
 def _held(offsets: np.ndarray, tracked: np.ndarray, window_frames: int) -> np.ndarray:
@@ -131,7 +104,7 @@ def gyro_turned(times: np.ndarray, R_wc: np.ndarray, tracked: np.ndarray, gyro: 
     lag, bias, misfit, path = _fitted(gyro, times, R_wc, first, last)
     record = {"lag_ms": round(1000 * lag, 1), "bias_deg_s": np.round(np.degrees(bias), 3).tolist(),
               "median_misfit_deg": round(misfit, 3)}
-    if misfit > MAX_MEDIAN_MISFIT_DEG or np.degrees(np.abs(bias)).max() > MAX_BIAS_DEG_S:
+    if not turns_with_picture(misfit, bias):
         return R_wc, {**record, "used": False, "why": "the gyro does not turn with the picture (a gimbal's, or a picture "
                                                       "stabilised in the camera)"}
     integral = path.at(times)

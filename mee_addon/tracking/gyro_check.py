@@ -18,9 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pycolmap
-from scipy.spatial.transform import Rotation
 
-from ..camera_gyro import MAX_BIAS_DEG_S, MAX_MEDIAN_MISFIT_DEG, GyroPath, gyro_covers
+from ..camera_gyro import GyroPath, gyro_covers, median_bias, turns_with_picture
 from ..capture.video import TelemetryStream
 from ..rotations import matrix_angle
 from .keyframes import Keyframes
@@ -67,12 +66,9 @@ def gyro_misfit_deg(model: pycolmap.Reconstruction, frame_of: dict[str, int], fp
         return None
     starts, ends = times[:-1][near], times[1:][near]
     map_turns = np.swapaxes(R_wc[:-1][near], 1, 2) @ R_wc[1:][near]
-    # Per pair the gyro's turn is about the map's turned on by bias x time: the median of that
-    # over the pairs is the bias, which a bent stretch of a few pairs does not move.
-    unbiased = np.swapaxes(map_turns, 1, 2) @ GyroPath(gyro, times[0], times[-1]).between(starts, ends)
-    bias = np.median(Rotation.from_matrix(unbiased).as_rotvec() / (ends - starts)[:, None], axis=0)
+    bias = median_bias(GyroPath(gyro, times[0], times[-1]).between(starts, ends), map_turns, ends - starts)
     misfits = np.degrees(matrix_angle(map_turns, GyroPath(gyro, times[0], times[-1], bias).between(starts, ends)))
-    if np.median(misfits) > MAX_MEDIAN_MISFIT_DEG or np.degrees(np.abs(bias)).max() > MAX_BIAS_DEG_S:
+    if not turns_with_picture(float(np.median(misfits)), bias):
         return None
     return float(misfits.max())
 
