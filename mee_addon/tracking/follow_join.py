@@ -28,6 +28,7 @@ import numpy as np
 import pycolmap
 
 from ..capture.video import TelemetryStream, iter_frames
+from ..similarity import Similarity
 from .extend import LEAD_SECONDS, MAX_SECONDS, NO_GYRO, Plan, follow_from, gyro_turns, mapped_keyframe
 from .merge import Poses, fit_poses
 from .register import KeyView, Registration
@@ -71,19 +72,18 @@ def _poses(reg: Registration, frames: np.ndarray) -> Poses:
     return {str(i): (reg.R_cw[i].T, -reg.R_cw[i].T @ reg.t_cw[i]) for i in frames}
 
 
-def _carried(R_cw: np.ndarray, t_cw: np.ndarray, sim: pycolmap.Sim3d) -> tuple[np.ndarray, np.ndarray]:
+def _carried(R_cw: np.ndarray, t_cw: np.ndarray, sim: Similarity) -> tuple[np.ndarray, np.ndarray]:
     """World-to-camera poses (..., 3, 3), (..., 3) in the coordinates ``sim`` takes them to."""
-    R = sim.rotation.matrix()
-    centre = -np.einsum("...ji,...j->...i", R_cw, t_cw)
-    new_R_cw = R_cw @ R.T
-    return new_R_cw, -np.einsum("...ij,...j->...i", new_R_cw, sim.scale * centre @ R.T + np.asarray(sim.translation))
+    R_wc = sim.rotations(np.swapaxes(R_cw, -1, -2))
+    centre = sim.points(-np.einsum("...ji,...j->...i", R_cw, t_cw))
+    new_R_cw = np.swapaxes(R_wc, -1, -2)
+    return new_R_cw, -np.einsum("...ij,...j->...i", new_R_cw, centre)
 
 
-def _moved_view(view: KeyView, sim: pycolmap.Sim3d) -> KeyView:
+def _moved_view(view: KeyView, sim: Similarity) -> KeyView:
     """A keyframe's pose and points in the coordinates ``sim`` takes them to."""
     R_cw, t_cw = _carried(view.pose.rotation.matrix(), np.asarray(view.pose.translation), sim)
-    xyz = sim.scale * view.xyz @ sim.rotation.matrix().T + np.asarray(sim.translation)
-    return dataclasses.replace(view, pose=pycolmap.Rigid3d(pycolmap.Rotation3d(R_cw), t_cw), xyz=xyz)
+    return dataclasses.replace(view, pose=pycolmap.Rigid3d(pycolmap.Rotation3d(R_cw), t_cw), xyz=sim.points(view.xyz))
 
 
 def _needed_frames(boundaries: list[_Boundary], fps: float) -> set[int]:
@@ -177,12 +177,13 @@ def join_by_following(video: str | os.PathLike, size: tuple[int, int], reg: Regi
         if sim is not None:
             moving, staying = b.after, b.before
             which = reg.segment == moving
-            reg.R_cw[which], reg.t_cw[which] = _carried(reg.R_cw[which], reg.t_cw[which], sim)
+            into = Similarity(float(sim.scale), sim.rotation.matrix(), np.asarray(sim.translation))
+            reg.R_cw[which], reg.t_cw[which] = _carried(reg.R_cw[which], reg.t_cw[which], into)
             reg.segment[which] = staying
             for k in np.flatnonzero(segment_of == moving):
                 models[k].transform(sim)
             for i, view in views.items():
                 if segment_of[view.model] == moving:
-                    views[i] = _moved_view(view, sim)
+                    views[i] = _moved_view(view, into)
             segment_of[segment_of == moving] = staying
     return records
