@@ -132,9 +132,12 @@ def test_killed_at_any_moment_the_take_holds_the_old_outputs_or_the_new_never_a_
     take = tmp_path / "take"
     shutil.copytree(imported, take)
     old = _contents(take, IMPORT_OUTPUTS)
-    start = time.perf_counter()
-    assert _cli("run", str(take), "--stage", "import").wait() == 0
-    whole_run = time.perf_counter() - start
+    runs = []  # the faster of two, so a run slowed by a loaded machine does not push every kill past the commit
+    for _ in range(2):
+        start = time.perf_counter()
+        assert _cli("run", str(take), "--stage", "import").wait() == 0
+        runs.append(time.perf_counter() - start)
+    whole_run = min(runs)
     new = _contents(take, IMPORT_OUTPUTS)
     assert new["import.json"] == old["import.json"]  # same inputs, same summary
     outcomes = set()
@@ -142,7 +145,7 @@ def test_killed_at_any_moment_the_take_holds_the_old_outputs_or_the_new_never_a_
         shutil.rmtree(take)
         shutil.copytree(imported, take)
         process = _cli("run", str(take), "--stage", "import")
-        time.sleep(whole_run * (0.3 + 0.1 * n))
+        time.sleep(whole_run * (0.1 + 0.1 * n))
         process.send_signal(signal.SIGKILL)
         process.wait()
         now = _contents(take, IMPORT_OUTPUTS)
