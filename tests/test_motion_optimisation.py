@@ -57,6 +57,23 @@ def test_the_wrist_moves_to_its_keypoints_and_the_frames_without_any_keep_the_es
     assert step.max() < np.linalg.norm(np.diff(estimate.joint_positions()[:, WRIST], axis=0), axis=-1).max() + 0.02
 
 
+def test_the_refined_body_moves_as_smoothly_as_the_performer_did(manifold, truth):
+    """The decoder's output, moved far, jitters from frame to frame; the change it makes is smoothed."""
+    estimate = bent_elbow(truth)
+    seen = np.arange(20, 60)
+    contact = contact_labels(truth.joint_positions(), truth.fps).astype(float)
+
+    def acceleration(motion: Motion) -> float:  # mean over the body's joints and the seen frames, m/s^2
+        return float(np.linalg.norm(np.diff(motion.joint_positions(), 2, axis=0), axis=-1)[seen].mean() * motion.fps**2)
+
+    cues = stick_camera_cues(truth, seen, points=(1, 3))
+    refined = refine_motion(manifold, estimate, contact, cues).applied(estimate)
+    raw = refine_motion(manifold, estimate, contact, cues, RefineSettings(change_smooth_frames=0)).applied(estimate)
+    assert acceleration(refined) < 1.1 * acceleration(truth) < acceleration(raw), (
+        f"{acceleration(refined):.1f} m/s^2 smoothed, {acceleration(raw):.1f} not, the performer's {acceleration(truth):.1f}")
+    assert _wrist_error(refined, truth, seen) <= _wrist_error(raw, truth, seen) + 0.005
+
+
 def test_a_marker_the_animator_set_outweighs_the_detections_around_it(manifold, truth):
     seen = np.arange(20, 60)
     cues = stick_camera_cues(truth, seen, points=(1, 3))

@@ -16,7 +16,10 @@ reaches the result and a window left alone is the estimate exactly. The loss of 
 - regulariser: the latent's squared distance from where it started.
 
 Windows are blended with the estimate's weights sin^2 (they sum to one at every frame), so no
-seam shows where an optimised stretch meets one left alone. A window whose reprojection got
+seam shows where an optimised stretch meets one left alone, and the blended change is smoothed
+over a few frames: the decoder's output, moved far from where it started, jitters from frame to
+frame by more than the motion does (on a take whose hands are held in view, the body's jitter
+seven times the truth's), and none of that is what the keypoints asked for. A window whose reprojection got
 worse, whose motion went non-finite or moved a joint more than ``max_change_m`` stays at the
 estimate and is reported.
 """
@@ -28,6 +31,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
+from scipy.ndimage import gaussian_filter1d
 
 from .. import rotations_torch as rt
 from ..estimation.infer import window_starts, window_weights
@@ -65,6 +69,11 @@ class RefineSettings:
     #: Weight of the third-person cues (φ_T), and their Cauchy scale (metres).
     third_person: float = 5.0
     third_person_m: float = 0.05
+    #: The change is smoothed over time by a Gaussian of this many frames (standard deviation): what
+    #: the decoder's output moved by jitters from frame to frame wherever the latent moved far. On
+    #: five validation takes with hands in view the body's jitter was 155 m/s³ unsmoothed, 30.9 at
+    #: 1 frame, 22.9 at 2 and 22.6 at 3 (the truth's 25.4, the estimate's 23.3), the wrists where seen
+    #: 7.99 / 7.98 / 7.98 / 7.99 cm (docs/f-opt.md).
     min_cue_frames: int = 5
     max_change_m: float = 1.5
 
@@ -190,6 +199,9 @@ def refine_motion(model: MotionManifold, motion: Motion, contact_prob: np.ndarra
     delta_rot = rt.matrix_to_axis_angle(new_rot @ local.transpose(-1, -2))
     delta_rot = torch.where(bad[:, None, None, None], 0.0, delta_rot).double().numpy()
     root_change, rotation_change = _blend(frames, starts[chosen], delta_root, delta_rot, window)
+    if settings.change_smooth_frames > 0:
+        root_change, rotation_change = (gaussian_filter1d(a, settings.change_smooth_frames, axis=0, mode="nearest")
+                                        for a in (root_change, rotation_change))
     summary.update(
         steps=settings.steps, diverged_windows=[int(starts[chosen][k]) for k in np.flatnonzero(bad.numpy())],
         reprojection_px_start=_median_px(start_losses["reprojection"], settings, cues.focal_px),
