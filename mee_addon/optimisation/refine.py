@@ -74,6 +74,7 @@ class RefineSettings:
     #: five validation takes with hands in view the body's jitter was 155 m/s³ unsmoothed, 30.9 at
     #: 1 frame, 22.9 at 2 and 22.6 at 3 (the truth's 25.4, the estimate's 23.3), the wrists where seen
     #: 7.99 / 7.98 / 7.98 / 7.99 cm (docs/f-opt.md).
+    change_smooth_frames: float = 2.0
     min_cue_frames: int = 5
     max_change_m: float = 1.5
 
